@@ -1,0 +1,107 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Foreground depth-map loss of MonoDETR / MonoDGP (CaDDN's DDN loss)."""
+from typing import List
+
+import torch
+from mmdet3d.registry import MODELS
+from torch import Tensor, nn
+
+from ..depth_predictor import lid_bin_indices
+
+__all__ = ['DepthMapFocalLoss']
+
+
+@MODELS.register_module()
+class DepthMapFocalLoss(nn.Module):
+    """Softmax focal loss over LID depth bins with foreground weighting.
+
+    The target map (at the logits' resolution) paints every ground-truth
+    2D box (floor of the top-left, ceil of the bottom-right corner) with
+    its object's depth, far to near so nearer objects win; background is 0,
+    i.e. the out-of-range bin. The one-hot target gets ``onehot_eps`` on
+    every bin as in the official code. Pixels inside any box weigh
+    ``fg_weight``, the others ``bg_weight``; the sum is divided by the
+    number of pixels.
+
+    Args:
+        num_bins (int): LID bins (the logits have num_bins + 1 channels).
+        depth_min (float): Defaults to 1e-3.
+        depth_max (float): Defaults to 60.
+        alpha (float): Focal alpha. Defaults to 0.25.
+        gamma (float): Focal gamma. Defaults to 2.
+        fg_weight (float): Defaults to 13.
+        bg_weight (float): Defaults to 1.
+        onehot_eps (float): Defaults to 1e-6.
+        loss_weight (float): Defaults to 1.
+    """
+
+    def __init__(self,
+                 num_bins: int = 80,
+                 depth_min: float = 1e-3,
+                 depth_max: float = 60.0,
+                 alpha: float = 0.25,
+                 gamma: float = 2.0,
+                 fg_weight: float = 13.0,
+                 bg_weight: float = 1.0,
+                 onehot_eps: float = 1e-6,
+                 loss_weight: float = 1.0) -> None:
+        super().__init__()
+        self.num_bins = num_bins
+        self.depth_min = depth_min
+        self.depth_max = depth_max
+        self.alpha = alpha
+        self.gamma = gamma
+        self.fg_weight = fg_weight
+        self.bg_weight = bg_weight
+        self.onehot_eps = onehot_eps
+        self.loss_weight = loss_weight
+
+    def build_targets(self, shape, bboxes: List[Tensor],
+                      depths: List[Tensor]):
+        """Depth map and foreground mask.
+
+        Args:
+            shape (tuple): (bs, h_dep, w_dep).
+            bboxes (list[Tensor]): Per image (num_gts, 4) boxes (x1, y1,
+                x2, y2) normalised by the input size.
+            depths (list[Tensor]): Per image (num_gts, ) depths.
+
+        Returns:
+            tuple[Tensor]: depth map (bs, h_dep, w_dep) and bool
+            foreground mask of the same shape.
+        """
+        _, height, width = shape
+        depth_map = bboxes[0].new_zeros(shape)
+        fg_mask = torch.zeros(shape, dtype=torch.bool, device=depth_map.device)
+        for i, (boxes, depth) in enumerate(zip(bboxes, depths)):
+            boxes = boxes * boxes.new_tensor([width, height, width, height])
+            corners = torch.cat([boxes[:, :2].floor(), boxes[:, 2:].ceil()], 1)
+            order = torch.argsort(depth, descending=True)
+            for box, value in zip(corners.long()[order], depth[order]):
+                x1, y1, x2, y2 = box.tolist()
+                depth_map[i, y1:y2, x1:x2] = value
+                fg_mask[i, y1:y2, x1:x2] = True
+        return depth_map, fg_mask
+
+    def forward(self, depth_logits: Tensor, bboxes: List[Tensor],
+                depths: List[Tensor]) -> Tensor:
+        """Args:
+            depth_logits (Tensor): Has shape (bs, num_bins + 1, h, w).
+            bboxes (list[Tensor]): See :meth:`build_targets`.
+            depths (list[Tensor]): See :meth:`build_targets`.
+
+        Returns:
+            Tensor: Scalar loss.
+        """
+        bs, _, height, width = depth_logits.shape
+        depth_map, fg_mask = self.build_targets((bs, height, width), bboxes,
+                                                depths)
+        target = lid_bin_indices(depth_map, self.num_bins, self.depth_min,
+                                 self.depth_max)
+        log_prob = depth_logits.log_softmax(1)
+        focal = -self.alpha * (1 - log_prob.exp()).pow(self.gamma) * log_prob
+        onehot = torch.zeros_like(focal).scatter_(1, target[:, None], 1.)
+        loss = ((onehot + self.onehot_eps) * focal).sum(1)  # (bs, h, w)
+        weights = torch.where(fg_mask, self.fg_weight, self.bg_weight)
+        loss = (loss * weights).sum() / fg_mask.numel()
+        return self.loss_weight * loss

@@ -1,0 +1,45 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Laplacian aleatoric-uncertainty depth loss (MonoDGP eq. 4)."""
+import math
+from typing import Optional
+
+import torch
+from mmdet3d.registry import MODELS
+from torch import Tensor, nn
+
+__all__ = ['LaplacianDepthLoss']
+
+
+@MODELS.register_module()
+class LaplacianDepthLoss(nn.Module):
+    """``sqrt(2) * exp(-s) * |Z - Z_gt| + s`` with ``s = log(sigma)``.
+
+    mmdet3d's ``UncertainL1Loss`` computes ``exp(-s) * |d| + alpha * s``,
+    without the factor on the first term, so it is not reused.
+
+    Args:
+        scale (float): Factor of the L1 term. Defaults to sqrt(2).
+        loss_weight (float): Defaults to 1.
+    """
+
+    def __init__(self, scale: float = math.sqrt(2), loss_weight: float = 1.):
+        super().__init__()
+        self.scale = scale
+        self.loss_weight = loss_weight
+
+    def forward(self,
+                pred: Tensor,
+                target: Tensor,
+                avg_factor: Optional[float] = None) -> Tensor:
+        """Args:
+            pred (Tensor): (depth, log_sigma), has shape (num_pos, 2).
+            target (Tensor): Has shape (num_pos, ).
+            avg_factor (float, optional): Divisor of the sum.
+
+        Returns:
+            Tensor: Scalar loss.
+        """
+        depth, log_sigma = pred.unbind(-1)
+        loss = self.scale * torch.exp(-log_sigma) * (depth - target).abs() \
+            + log_sigma
+        return self.loss_weight * loss.sum() / (avg_factor or 1.)

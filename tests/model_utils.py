@@ -1,0 +1,80 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Shared helpers of the model tests: configs and tiny synthetic batches."""
+import math
+
+import torch
+from mmdet3d.structures import CameraInstance3DBoxes, Det3DDataSample
+from mmengine.config import Config
+from mmengine.registry import DefaultScope
+from mmengine.structures import InstanceData
+
+import projects.MonoDGP.monodgp  # noqa: F401
+
+#: KITTI P2 of the 1242x375 camera.
+P2 = [[721.5377, 0.0, 609.5593, 44.85728], [0.0, 721.5377, 172.854, 0.2163791],
+      [0.0, 0.0, 1.0, 0.002745884], [0.0, 0.0, 0.0, 1.0]]
+ORI_SHAPE = (375, 1242)
+
+
+def set_scope():
+    DefaultScope.get_instance('monodgp-test', scope_name='mmdet3d')
+
+
+def model_cfg(path='projects/MonoDGP/configs/_base_/monodgp_r50.py'):
+    """The model dict of a config, pretrained weights off."""
+    cfg = Config.fromfile(path)
+    model = cfg.model
+    model.backbone.init_cfg = None
+    return model
+
+
+def make_sample(num_gts, input_shape=(128, 256), seed=0):
+    """A Det3DDataSample with the MonoDGP training fields."""
+    gen = torch.Generator().manual_seed(seed)
+    h, w = input_shape
+    sample = Det3DDataSample()
+    sample.set_metainfo(
+        dict(
+            cam2img=P2,
+            ori_shape=ORI_SHAPE,
+            img_shape=input_shape,
+            batch_input_shape=input_shape,
+            pad_shape=input_shape,
+            box_type_3d=CameraInstance3DBoxes,
+            sample_idx=seed))
+    cx = torch.rand(num_gts, generator=gen) * 0.6 + 0.2
+    cy = torch.rand(num_gts, generator=gen) * 0.3 + 0.5
+    half_w = torch.rand(num_gts, generator=gen) * 0.05 + 0.02
+    half_h = torch.rand(num_gts, generator=gen) * 0.05 + 0.02
+    bboxes = torch.stack(
+        [cx - half_w, cy - half_h, cx + half_w, cy + half_h], -1)
+    bboxes = bboxes * torch.tensor([w, h, w, h])
+    centers = torch.stack([cx * w, cy * h], -1)
+    depth = torch.rand(num_gts, generator=gen) * 40 + 5
+    dims = torch.tensor([3.9, 1.5, 1.6]).repeat(num_gts, 1)  # l, h, w
+    ry = (torch.rand(num_gts, generator=gen) * 2 - 1) * math.pi
+    locs = torch.stack([cx * 10 - 5, torch.full_like(cx, 1.65), depth], -1)
+    boxes_3d = torch.cat([locs, dims, ry[:, None]], -1)
+    sample.gt_instances_3d = InstanceData(
+        bboxes_3d=CameraInstance3DBoxes(boxes_3d),
+        labels_3d=torch.full((num_gts, ), 2, dtype=torch.long),
+        centers_2d=centers,
+        depths=depth,
+        alphas=ry - torch.atan2(locs[:, 0], locs[:, 2]))
+    sample.gt_instances = InstanceData(
+        bboxes=bboxes, labels=torch.full((num_gts, ), 2, dtype=torch.long))
+    mask = torch.zeros(h, w, dtype=torch.bool)
+    for x1, y1, x2, y2 in bboxes.long().tolist():
+        mask[y1:y2, x1:x2] = True
+    sample.gt_region_mask = mask
+    return sample
+
+
+def make_batch(num_gts=(3, 1), input_shape=(128, 256)):
+    """Normalised images (bs, 3, h, w) and their data samples."""
+    samples = [
+        make_sample(n, input_shape, seed=i) for i, n in enumerate(num_gts)
+    ]
+    imgs = torch.randn(len(num_gts), 3, *input_shape,
+                       generator=torch.Generator().manual_seed(0))
+    return dict(imgs=imgs), samples
