@@ -2,10 +2,19 @@
 """MonoDGP (CVPR 2025) as an mmdetection3d 1.4 plugin.
 
 Importing this package registers every component in mmdet3d's registries
-(configs do it with ``custom_imports``).
+(configs do it with ``custom_imports``), makes mmengine's checkpoint
+loading work under torch >= 2.6, and gives mmdet3d's ``KittiMetric`` a CPU
+rotated IoU where numba sees no CUDA device.
 """
 from .checkpoint_loader import CheckpointReadError, load_local_checkpoint
+from .datasets import (Mixup3D, MonoDGPAffineResize, MonoDGPAlphaTarget,
+                       MonoDGPCenterFilter, MonoDGPKittiDataset,
+                       MonoDGPLabelFilter, MonoDGPLoadAnnotations3D,
+                       MonoDGPLoadImageFromFile, MonoDGPPhotoMetricDistortion,
+                       MonoDGPRandomFlip3D, MonoDGPRegionMask,
+                       PackMonoDGPInputs)
 from .depth_predictor import DepthPredictor
+from .evaluation import install_cpu_rotate_iou
 from .geometry_error_coder import GeometryErrorCoder
 from .group_hungarian_assigner import GroupHungarianAssigner
 from .layers import (BoxAwareDeformableAttention, DepthGuidedDecoder3D,
@@ -17,11 +26,20 @@ from .monodgp import MonoDGP
 from .monodgp_head import MonoDGPHead
 from .region_seg_head import RegionSegmentationHead
 
+# KittiMetric BEV/3D AP without CUDA; keeps the GPU kernel where numba
+# sees a device
+install_cpu_rotate_iou()
+
 __all__ = [
-    'CheckpointReadError', 'load_local_checkpoint', 'DepthPredictor',
-    'GeometryErrorCoder', 'GroupHungarianAssigner',
-    'BoxAwareDeformableAttention', 'DepthGuidedDecoder3D', 'VisualDecoder2D',
-    'DepthMapFocalLoss', 'DimAwareL1Loss', 'HeadingBinLoss',
-    'LaplacianDepthLoss', 'RegionDiceLoss', 'BoxSidesL1Cost',
-    'Center3DL1Cost', 'MonoDGP', 'MonoDGPHead', 'RegionSegmentationHead'
+    'CheckpointReadError', 'load_local_checkpoint', 'Mixup3D',
+    'MonoDGPAffineResize', 'MonoDGPAlphaTarget', 'MonoDGPCenterFilter',
+    'MonoDGPKittiDataset', 'MonoDGPLabelFilter', 'MonoDGPLoadAnnotations3D',
+    'MonoDGPLoadImageFromFile', 'MonoDGPPhotoMetricDistortion',
+    'MonoDGPRandomFlip3D', 'MonoDGPRegionMask', 'PackMonoDGPInputs',
+    'DepthPredictor', 'install_cpu_rotate_iou', 'GeometryErrorCoder',
+    'GroupHungarianAssigner', 'BoxAwareDeformableAttention',
+    'DepthGuidedDecoder3D', 'VisualDecoder2D', 'DepthMapFocalLoss',
+    'DimAwareL1Loss', 'HeadingBinLoss', 'LaplacianDepthLoss',
+    'RegionDiceLoss', 'BoxSidesL1Cost', 'Center3DL1Cost', 'MonoDGP',
+    'MonoDGPHead', 'RegionSegmentationHead'
 ]

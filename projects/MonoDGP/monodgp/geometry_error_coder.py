@@ -117,7 +117,8 @@ class GeometryErrorCoder(BaseBBoxCoder):
         u, v = centers_2d.unbind(-1)
         x1, y1, x2, y2 = bboxes.unbind(-1)
         box = torch.stack([u, v, u - x1, x2 - u, v - y1, y2 - v], -1)
-        return box / box.new_tensor([width, height] * 3)
+        return box / box.new_tensor(
+            [width, height, width, width, height, height])
 
     def encode_heading(self, alpha: Tensor) -> Tuple[Tensor, Tensor]:
         """Bin index and residual of the observation angle.

@@ -30,7 +30,9 @@ class GroupHungarianAssigner(HungarianAssigner):
     """
 
     def __init__(self, match_costs, num_groups: int = 1) -> None:
-        super().__init__(match_costs)
+        # built from mmdet3d's registry so plugin costs resolve without a
+        # default scope; 'mmdet.'-prefixed costs resolve as usual
+        self.match_costs = [TASK_UTILS.build(cost) for cost in match_costs]
         self.num_groups = num_groups
 
     def assign(self,

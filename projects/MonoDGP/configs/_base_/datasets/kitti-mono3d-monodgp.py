@@ -1,0 +1,119 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+# KITTI monocular 3D detection data for MonoDGP, after the official
+# configs/monodgp.yaml (https://github.com/PuFanqi23/MonoDGP) and mmdet3d's
+# configs/_base_/datasets/kitti-mono3d.py. The components are registered by
+# the plugin: the model config sets
+# custom_imports = dict(imports=['projects.MonoDGP.monodgp']).
+#
+# For the model config owner: the images stay BGR uint8 up to the model;
+# the official RGB / 255 then ImageNet mean / std is
+#   data_preprocessor=dict(
+#       type='Det3DDataPreprocessor',
+#       mean=[123.675, 116.28, 103.53],
+#       std=[58.395, 57.12, 57.375],
+#       bgr_to_rgb=True)
+dataset_type = 'MonoDGPKittiDataset'
+data_root = 'data/kitti/'
+class_names = ['Pedestrian', 'Cyclist', 'Car']  # official writelist: ['Car']
+input_modality = dict(use_lidar=False, use_camera=True)
+metainfo = dict(classes=class_names)
+backend_args = None
+
+input_size = (1280, 384)  # (w, h) of the network input
+max_objs = 50  # objects per image
+
+load_pipeline = [
+    dict(type='MonoDGPLoadImageFromFile', backend_args=backend_args),
+    dict(
+        type='MonoDGPLoadAnnotations3D',
+        with_bbox=True,
+        with_label=True,
+        with_attr_label=False,
+        with_bbox_3d=True,
+        with_label_3d=True,
+        with_bbox_depth=True),
+]
+train_pipeline = load_pipeline + [
+    dict(type='MonoDGPPhotoMetricDistortion'),  # official aug_pd: True
+    dict(type='MonoDGPRandomFlip3D', flip_ratio_bev_horizontal=0.5),
+    # the partner is loaded by load_pipeline: no photometric distortion
+    dict(
+        type='Mixup3D',
+        prob=0.5,
+        max_objs=max_objs,
+        pre_transform=load_pipeline),
+    dict(type='MonoDGPAlphaTarget'),
+    dict(
+        type='MonoDGPLabelFilter',
+        min_depth=2.0,
+        max_depth=65.0,
+        partner_max_depth=False),
+    dict(
+        type='MonoDGPAffineResize',
+        input_size=input_size,
+        random_crop=0.5,
+        scale=0.05,
+        shift=0.05),
+    dict(type='MonoDGPRegionMask'),
+    dict(type='MonoDGPCenterFilter', max_objs=max_objs),
+    dict(
+        type='PackMonoDGPInputs',
+        keys=[
+            'img', 'gt_bboxes', 'gt_bboxes_labels', 'gt_bboxes_3d',
+            'gt_labels_3d', 'centers_2d', 'depths', 'alphas', 'gt_region_mask'
+        ]),
+]
+test_pipeline = [
+    dict(type='MonoDGPLoadImageFromFile', backend_args=backend_args),
+    dict(type='MonoDGPAffineResize', input_size=input_size, random_crop=0.0),
+    dict(type='PackMonoDGPInputs', keys=['img']),
+]
+
+train_dataloader = dict(
+    batch_size=8,
+    num_workers=4,
+    persistent_workers=True,
+    sampler=dict(type='DefaultSampler', shuffle=True),
+    dataset=dict(
+        type=dataset_type,
+        data_root=data_root,
+        ann_file='kitti_infos_train.pkl',
+        data_prefix=dict(img='training/image_2'),
+        pipeline=train_pipeline,
+        modality=input_modality,
+        load_type='fov_image_based',
+        test_mode=False,
+        metainfo=metainfo,
+        box_type_3d='Camera',
+        use_label_2d_boxes=True,
+        backend_args=backend_args))
+val_dataloader = dict(
+    batch_size=8,  # official: 8 for val too; mmdet3d's mono configs: 1
+    num_workers=4,
+    persistent_workers=True,
+    drop_last=False,
+    sampler=dict(type='DefaultSampler', shuffle=False),
+    dataset=dict(
+        type=dataset_type,
+        data_root=data_root,
+        ann_file='kitti_infos_val.pkl',
+        data_prefix=dict(img='training/image_2'),
+        pipeline=test_pipeline,
+        modality=input_modality,
+        load_type='fov_image_based',
+        test_mode=True,
+        metainfo=metainfo,
+        box_type_3d='Camera',
+        backend_args=backend_args))
+test_dataloader = val_dataloader
+
+val_evaluator = dict(
+    type='KittiMetric',
+    ann_file=data_root + 'kitti_infos_val.pkl',
+    metric='bbox',
+    backend_args=backend_args)
+test_evaluator = val_evaluator
+
+vis_backends = [dict(type='LocalVisBackend')]
+visualizer = dict(
+    type='Det3DLocalVisualizer', vis_backends=vis_backends, name='visualizer')

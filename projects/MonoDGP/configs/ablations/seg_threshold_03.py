@@ -1,0 +1,3 @@
+# Segment-threshold table: segment embeddings at RSH probability > 0.3
+_base_ = ['../monodgp_kitti.py']
+model = dict(region_seg_head=dict(seg_threshold=0.3))

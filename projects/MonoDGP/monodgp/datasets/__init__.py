@@ -1,0 +1,17 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""MonoDGP datasets and transforms (registered in mmdet3d's registries)."""
+from .monodgp_kitti_dataset import MonoDGPKittiDataset
+from .transforms import (ImageLoadError, Mixup3D, MonoDGPAffineResize,
+                         MonoDGPAlphaTarget, MonoDGPCenterFilter,
+                         MonoDGPLabelFilter, MonoDGPLoadAnnotations3D,
+                         MonoDGPLoadImageFromFile,
+                         MonoDGPPhotoMetricDistortion, MonoDGPRandomFlip3D,
+                         MonoDGPRegionMask, PackMonoDGPInputs)
+
+__all__ = [
+    'MonoDGPKittiDataset', 'ImageLoadError', 'MonoDGPLoadImageFromFile',
+    'MonoDGPLoadAnnotations3D', 'MonoDGPPhotoMetricDistortion',
+    'MonoDGPRandomFlip3D', 'Mixup3D', 'MonoDGPAlphaTarget',
+    'MonoDGPLabelFilter', 'MonoDGPAffineResize', 'MonoDGPRegionMask',
+    'MonoDGPCenterFilter', 'PackMonoDGPInputs'
+]

@@ -1,0 +1,193 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""KITTI dataset that trains on the label_2 rows, as the official MonoDGP.
+
+Modified from mmdet3d 1.4.0 ``mmdet3d/datasets/kitti_dataset.py`` and
+``det3d_dataset.py``.
+"""
+import copy
+from typing import Optional
+
+import numpy as np
+from mmdet3d.datasets import Det3DDataset, KittiDataset
+from mmdet3d.registry import DATASETS
+from mmdet3d.structures import CameraInstance3DBoxes
+
+__all__ = ['MonoDGPKittiDataset']
+
+#: label_2 row field -> (ann_info key, dtype, per-instance shape).
+LABEL_ROW_FIELDS = (
+    ('bbox', 'gt_bboxes', np.float32, (4, )),
+    ('bbox_3d', 'gt_bboxes_3d', np.float32, (7, )),
+    ('center_2d', 'centers_2d', np.float32, (2, )),
+    ('depth', 'depths', np.float32, ()),
+    ('truncated', 'truncated', np.float32, ()),
+    ('occluded', 'occluded', np.int64, ()),
+    ('difficulty', 'difficulty', np.int64, ()),
+)
+#: label_2 row label field -> ann_info key (mapped to training labels).
+LABEL_FIELDS = (('bbox_label', 'gt_bboxes_labels'), ('bbox_label_3d',
+                                                     'gt_labels_3d'))
+#: Camera whose annotations are used.
+DEFAULT_CAM = 'CAM2'
+
+
+@DATASETS.register_module()
+class MonoDGPKittiDataset(KittiDataset):
+    """KITTI for MonoDGP: label_2 2D boxes and label fields in training.
+
+    In ``load_type='fov_image_based'`` mmdet3d's ``KittiDataset`` replaces
+    ``instances`` by ``cam_instances['CAM2']``, whose 2D boxes are the hulls
+    of the projected 3D corners and which have no truncation / occlusion.
+    The official MonoDGP (https://github.com/PuFanqi23/MonoDGP) trains on the
+    label_2 2D boxes and filters by KITTI level, so with
+    ``use_label_2d_boxes=True`` and not ``test_mode`` this dataset reads the
+    label_2 rows (``info['instances']``, as mmdet3d's converter writes
+    them) into ``ann_info``, with the extra per-instance arrays
+    ``truncated`` (float32), ``occluded`` (int64) and ``difficulty``
+    (int64, mmdet3d's). DontCare rows (label -1) and classes outside
+    ``metainfo['classes']`` are dropped. ``gt_bboxes_3d`` are
+    ``CameraInstance3DBoxes`` (bottom centre, camera frame,
+    [x, y, z, l, h, w, ry]) converted to ``box_type_3d`` as in mmdet3d.
+
+    Other differences from ``KittiDataset``:
+
+    - In training it passes itself to the pipeline as
+      ``results['dataset']`` (as mmdet3d's ``Seg3DDataset`` does for
+      ``PolarMix``), for :class:`Mixup3D`.
+    - Empty frames (no rows, or only DontCare / other classes) give empty
+      arrays of the right shapes; mmdet3d's ``KittiDataset`` raises an
+      IndexError on them in fov mode. With ``filter_empty_gt=True``
+      (default) such frames, and frames the pipeline empties, are skipped
+      in training as in mmdet3d (``prepare_data`` returns None and another
+      index is drawn).
+
+    Test mode, ``sample_idx`` (mmengine's dataset position) and evaluation
+    (``KittiMetric`` reads the ann_file itself) are as in mmdet3d.
+    With ``use_label_2d_boxes=True`` the ground-plane conversion of
+    ``KittiDataset`` (LiDAR only) is skipped in training.
+
+    Args:
+        *args: Positional arguments of ``KittiDataset``.
+        use_label_2d_boxes (bool): Train on the label_2 rows (True) or on
+            mmdet3d's ``cam_instances`` (False). Defaults to True.
+        **kwargs: Keyword arguments of ``KittiDataset``.
+    """
+
+    def __init__(self,
+                 *args,
+                 use_label_2d_boxes: bool = True,
+                 **kwargs) -> None:
+        # NOTE: set before super().__init__, which parses the infos.
+        self.use_label_2d_boxes = use_label_2d_boxes
+        super().__init__(*args, **kwargs)
+
+    @property
+    def reads_label_rows(self) -> bool:
+        """bool: Whether ``ann_info`` is built from the label_2 rows."""
+        return self.use_label_2d_boxes and not self.test_mode
+
+    def parse_data_info(self, info: dict) -> dict:
+        """Process one raw info (paths, matrices, ``ann_info``).
+
+        Args:
+            info (dict): Raw info dict (v2).
+
+        Returns:
+            dict: The processed info.
+        """
+        if self.reads_label_rows:
+            # NOTE: skips KittiDataset.parse_data_info, which swaps the
+            # label rows for cam_instances in fov_image_based mode.
+            return Det3DDataset.parse_data_info(self, info)
+        return super().parse_data_info(info)
+
+    def parse_ann_info(self, info: dict) -> dict:
+        """Build ``ann_info`` from ``info['instances']``.
+
+        Args:
+            info (dict): Data info.
+
+        Returns:
+            dict: Annotation arrays (see the class docstring).
+        """
+        if self.reads_label_rows:
+            return self._parse_label_rows(info)
+        if len(info['instances']) == 0:
+            return self._empty_ann_info(info)
+        return super().parse_ann_info(info)
+
+    def _boxes_3d(self, boxes: np.ndarray, info: dict):
+        """Camera boxes (N, 7) -> ``box_type_3d``, as KittiDataset does."""
+        lidar2cam = np.array(info['images'][DEFAULT_CAM]['lidar2cam'])
+        return CameraInstance3DBoxes(boxes).convert_to(
+            self.box_mode_3d, np.linalg.inv(lidar2cam))
+
+    def _empty_ann_info(self, info: dict) -> dict:
+        """Empty annotation arrays with the shapes of non-empty ones."""
+        ann_info = {
+            key: np.zeros((0, ) + shape, dtype=dtype)
+            for _, key, dtype, shape in LABEL_ROW_FIELDS
+        }
+        for _, key in LABEL_FIELDS:
+            ann_info[key] = np.zeros(0, dtype=np.int64)
+        ann_info['gt_bboxes_3d'] = self._boxes_3d(ann_info['gt_bboxes_3d'],
+                                                  info)
+        ann_info['instances'] = info['instances']
+        return ann_info
+
+    def _parse_label_rows(self, info: dict) -> dict:
+        """``ann_info`` from the label_2 rows, DontCare/other classes out."""
+        rows = [
+            row for row in info['instances']
+            if self.label_mapping[row['bbox_label_3d']] >= 0
+        ]
+        if not rows:
+            return self._empty_ann_info(info)
+        ann_info = {}
+        for field, key, dtype, shape in LABEL_ROW_FIELDS:
+            values = np.array([row[field] for row in rows], dtype=dtype)
+            ann_info[key] = values.reshape((-1, ) + shape)
+        for field, key in LABEL_FIELDS:
+            ann_info[key] = np.array(
+                [self.label_mapping[row[field]] for row in rows],
+                dtype=np.int64)
+        ann_info['gt_bboxes_3d'] = self._boxes_3d(ann_info['gt_bboxes_3d'],
+                                                  info)
+        ann_info['instances'] = info['instances']
+        for label in ann_info['gt_labels_3d']:
+            self.num_ins_per_cat[label] += 1
+        return ann_info
+
+    def prepare_data(self, index: int) -> Optional[dict]:
+        """Run the pipeline on sample ``index``.
+
+        As ``Det3DDataset.prepare_data``, plus ``results['dataset'] = self``
+        in training.
+
+        Args:
+            index (int): Dataset position.
+
+        Returns:
+            dict | None: The packed sample, or None (training with
+            ``filter_empty_gt``) when it has no objects before or after the
+            pipeline.
+        """
+        if self.test_mode:
+            return super().prepare_data(index)
+        ori_input_dict = self.get_data_info(index)
+        input_dict = copy.deepcopy(ori_input_dict)
+        input_dict['box_type_3d'] = self.box_type_3d
+        input_dict['box_mode_3d'] = self.box_mode_3d
+        if self.filter_empty_gt and len(
+                input_dict['ann_info']['gt_labels_3d']) == 0:
+            return None
+        input_dict['dataset'] = self
+        example = self.pipeline(input_dict)
+        if self.filter_empty_gt and (example is None or len(
+                example['data_samples'].gt_instances_3d.labels_3d) == 0):
+            return None
+        if getattr(self, 'show_ins_var', False) and example is not None:
+            self._show_ins_var(
+                ori_input_dict['ann_info']['gt_labels_3d'],
+                example['data_samples'].gt_instances_3d.labels_3d)
+        return example

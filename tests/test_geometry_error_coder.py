@@ -1,0 +1,112 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""GeometryErrorCoder: formulas written from the spec, round trips."""
+import math
+
+import pytest
+import torch
+from mmdet3d.registry import TASK_UTILS
+
+import projects.MonoDGP.monodgp  # noqa: F401
+from model_utils import P2
+
+
+def build(**kwargs):
+    return TASK_UTILS.build(dict(type='GeometryErrorCoder', **kwargs))
+
+
+def test_geometry_error_depth_by_hand():
+    coder = build()
+    # t + b = 0.1 of H -> 37.5 px in a 375 px image; H3D = 1.5 m
+    box6d = torch.tensor([[[0.5, 0.5, 0.05, 0.05, 0.04, 0.06]]])
+    size_3d = torch.tensor([[[1.5, 1.6, 3.9]]])
+    depth_preds = torch.tensor([[[0.7, -0.3]]])
+    out = coder.decode_depth(box6d, size_3d, depth_preds,
+                             torch.tensor([721.5377]), torch.tensor([375.]))
+    expected = 721.5377 * 1.5 / 37.5 + 0.7
+    assert out.shape == (1, 1, 2)
+    assert out[0, 0, 0].item() == pytest.approx(expected, rel=1e-6)
+    assert out[0, 0, 1].item() == pytest.approx(-0.3)
+
+
+def test_zero_height_gives_finite_depth():
+    coder = build()
+    box6d = torch.tensor([[[0.5, 0.5, 0.0, 0.0, 0.0, 0.0]]])
+    out = coder.decode_depth(box6d, torch.ones(1, 1, 3), torch.zeros(1, 1, 2),
+                             torch.tensor([721.5377]), torch.tensor([375.]))
+    # clamped to 1 px: f * H / 1
+    assert torch.isfinite(out).all()
+    assert out[0, 0, 0].item() == pytest.approx(721.5377)
+
+
+@pytest.mark.parametrize('mode,expected', [
+    ('geometry', 721.5377 * 1.5 / 37.5),
+    ('height3d_error', 721.5377 * (1.5 + 0.7) / 37.5),
+    ('height2d_error', 721.5377 * 1.5 / (37.5 - 0.7)),
+    ('direct', 1 / (1 / (1 + math.exp(-0.7)) + 1e-6) - 1),
+])
+def test_depth_modes(mode, expected):
+    coder = build(depth_mode=mode)
+    box6d = torch.tensor([[[0.5, 0.5, 0.05, 0.05, 0.04, 0.06]]])
+    out = coder.decode_depth(box6d, torch.tensor([[[1.5, 1.6, 3.9]]]),
+                             torch.tensor([[[0.7, 0.0]]]),
+                             torch.tensor([721.5377]), torch.tensor([375.]))
+    assert out[0, 0, 0].item() == pytest.approx(expected, rel=1e-5)
+
+
+def test_depth_map_mode_samples_centre():
+    coder = build(depth_mode='depth_map')
+    depth_map = torch.arange(12.).view(1, 3, 4)
+    # centre of the top-left pixel with align_corners=True is (0, 0)
+    box6d = torch.tensor([[[0.0, 0.0, .1, .1, .1, .1],
+                           [1.0, 1.0, .1, .1, .1, .1]]])
+    out = coder.decode_depth(box6d, torch.ones(1, 2, 3), torch.zeros(1, 2, 2),
+                             torch.tensor([700.]), torch.tensor([375.]),
+                             depth_map)
+    assert out[0, :, 0].tolist() == pytest.approx([0., 11.])
+
+
+def test_unknown_mode_raises():
+    with pytest.raises(ValueError, match='depth_mode'):
+        build(depth_mode='nope')
+
+
+def test_heading_round_trip():
+    coder = build()
+    alpha = torch.linspace(-math.pi + 1e-3, math.pi - 1e-3, 97)
+    bins, res = coder.encode_heading(alpha)
+    assert bins.min() >= 0 and bins.max() < 12
+    assert res.abs().max() <= math.pi / 12 + 1e-6
+    logits = torch.nn.functional.one_hot(bins, 12).float()
+    residuals = torch.zeros(len(alpha), 12).scatter(1, bins[:, None],
+                                                    res[:, None])
+    decoded = coder.decode_heading(torch.cat([logits, residuals], 1))
+    diff = torch.remainder(decoded - alpha + math.pi, 2 * math.pi) - math.pi
+    assert diff.abs().max() < 1e-5
+
+
+def test_box6d_round_trip_and_decode_location():
+    coder = build()
+    centers = torch.tensor([[640., 200.]])
+    bboxes = torch.tensor([[600., 180., 700., 230.]])
+    box6d = coder.encode_box6d(centers, bboxes, (384, 1280))
+    assert torch.allclose(
+        box6d, torch.tensor([[0.5, 200 / 384, 40 / 1280, 60 / 1280,
+                              20 / 384, 30 / 384]]))
+    xyxy = coder.box6d_to_xyxy(box6d) * torch.tensor([1280, 384] * 2)
+    assert torch.allclose(xyxy, bboxes, atol=1e-3)
+
+    cam2img = torch.tensor(P2)
+    size_3d = torch.tensor([[1.5, 1.6, 3.9]])
+    heading = torch.zeros(1, 24)
+    heading[0, 3] = 10.  # bin 3 -> alpha = 90 degrees
+    out = coder.decode(box6d, size_3d, torch.tensor([20.]), heading, cam2img,
+                       (375, 1242))
+    u, v = 0.5 * 1242, 200 / 384 * 375
+    fu, cu, cv = P2[0][0], P2[0][2], P2[1][2]
+    x = (u - cu) * 20 / fu - P2[0][3] / fu
+    y = (v - cv) * 20 / P2[1][1] - P2[1][3] / P2[1][1] + 1.5 / 2
+    u2d = (box6d[0, 0] - box6d[0, 2] + box6d[0, 0] + box6d[0, 3]) / 2 * 1242
+    ry = math.pi / 2 + math.atan2(float(u2d) - cu, fu)
+    expected = torch.tensor([x, y, 20., 3.9, 1.5, 1.6, ry])
+    assert torch.allclose(out['bboxes_3d'][0], expected, atol=1e-4)
+    assert out['alpha'][0].item() == pytest.approx(math.pi / 2)

@@ -1,0 +1,76 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Convert an official MonoDGP checkpoint to an mmengine checkpoint.
+
+Usage (from anywhere)::
+
+    python tools/convert_official_checkpoint.py checkpoint_best.pth \\
+        work_dirs/monodgp_official.pth
+
+The output ``{'meta': ..., 'state_dict': ...}`` loads with
+``mmengine.runner.load_checkpoint(model, OUT, strict=True)`` (or
+``load_from=OUT`` in a config). The key rules, dropped keys and the class
+reordering are documented in
+``projects/MonoDGP/monodgp/official_checkpoint.py``.
+"""
+import argparse
+import importlib
+import os.path as osp
+import sys
+
+REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
+CONVERTER = 'projects.MonoDGP.monodgp.official_checkpoint'
+
+
+def parse_args(argv=None):
+    """Parse the command line.
+
+    Args:
+        argv (list[str], optional): Arguments; defaults to ``sys.argv[1:]``.
+
+    Returns:
+        argparse.Namespace: The parsed arguments.
+    """
+    parser = argparse.ArgumentParser(
+        description='Convert an official MonoDGP checkpoint (PuFanqi23/'
+        'MonoDGP) to an mmengine checkpoint of the plugin model')
+    parser.add_argument('src', metavar='IN', help='official checkpoint')
+    parser.add_argument('dst', metavar='OUT', help='output checkpoint')
+    parser.add_argument(
+        '--config',
+        default=None,
+        help='plugin config whose model gives the target keys (default: '
+        'projects/MonoDGP/configs/_base_/monodgp_r50.py)')
+    return parser.parse_args(argv)
+
+
+def load_converter():
+    """Import the converter module with the repository root on sys.path.
+
+    Returns:
+        module: ``projects.MonoDGP.monodgp.official_checkpoint``.
+    """
+    if REPO_ROOT not in sys.path:
+        sys.path.insert(0, REPO_ROOT)
+    return importlib.import_module(CONVERTER)
+
+
+def main(argv=None):
+    """Entry point of the command line tool.
+
+    Args:
+        argv (list[str], optional): Arguments; defaults to ``sys.argv[1:]``.
+    """
+    args = parse_args(argv)
+    converter = load_converter()
+    config = args.config or converter.DEFAULT_CONFIG
+    try:
+        meta = converter.convert_checkpoint(args.src, args.dst, config)
+    except converter.OfficialCheckpointError as e:
+        sys.exit(f'error: {e}')
+    print(f'wrote {args.dst} (official epoch {meta["official_epoch"]}, '
+          f'{len(meta["dropped_official_keys"])} dead or duplicate official '
+          f'keys dropped)')
+
+
+if __name__ == '__main__':
+    main()
