@@ -117,3 +117,8 @@ test_evaluator = val_evaluator
 vis_backends = [dict(type='LocalVisBackend')]
 visualizer = dict(
     type='Det3DLocalVisualizer', vis_backends=vis_backends, name='visualizer')
+
+# train pipeline of the "w/o Mixup3D" rows of the paper's Table 4
+train_pipeline_no_mixup = [
+    t for t in train_pipeline if t['type'] != 'Mixup3D'
+]

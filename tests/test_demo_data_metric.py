@@ -1,0 +1,142 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Demo data end to end: render, convert, load with mmdet3d's KittiDataset,
+and score ground truth given as predictions with the real KittiMetric."""
+import numpy as np
+import pytest
+import torch
+from mmdet3d.datasets import KittiDataset
+from mmdet3d.evaluation import KittiMetric
+from mmdet3d.structures import CameraInstance3DBoxes
+from mmengine.fileio import load
+from mmengine.registry import DefaultScope
+from mmengine.structures import InstanceData
+
+import projects.MonoDGP.monodgp  # noqa: F401  (registers, CPU IoU)
+from projects.MonoDGP.monodgp.converters.kitti_mono import \
+    create_kitti_mono_infos
+from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
+    create_synthetic_kitti
+
+CLASSES = ['Pedestrian', 'Cyclist', 'Car']
+# enough frames for >= 41 Cars in every KITTI difficulty (AP40 samples 40
+# recall points: with fewer objects a perfect detector scores below 100)
+NUM_VAL = 60
+#: About 1 cm and 1 mrad: mmdet3d's rotated-IoU kernel returns 1/3 for
+#: exactly identical yawed boxes (mmdet3d #2839 / #2910).
+SHIFT_M, SHIFT_RAD = 0.01, 0.001
+
+
+@pytest.fixture(scope='module')
+def demo_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp('demo_kitti')
+    create_synthetic_kitti(str(root), num_train=2, num_val=NUM_VAL,
+                           num_test=1, seed=0, workers=2)
+    create_kitti_mono_infos(str(root), str(root), workers=2)
+    return root
+
+
+def car_levels(info):
+    """KITTI difficulty of each Car of a frame (0 easy .. 2 hard, -1)."""
+    car = CLASSES.index('Car')
+    return [i['difficulty'] for i in info['instances']
+            if i['bbox_label'] == car]
+
+
+def test_dataset_loads_demo_frames(demo_root):
+    DefaultScope.get_instance('demo-data-test', scope_name='mmdet3d')
+    dataset = KittiDataset(
+        data_root=str(demo_root),
+        ann_file='kitti_infos_val.pkl',
+        data_prefix=dict(img='training/image_2'),
+        pipeline=[
+            dict(type='LoadImageFromFileMono3D'),
+            dict(type='LoadAnnotations3D', with_bbox=True, with_label=True,
+                 with_bbox_3d=True, with_label_3d=True,
+                 with_bbox_depth=True),
+            dict(type='Pack3DDetInputs',
+                 keys=['img', 'gt_bboxes', 'gt_bboxes_labels',
+                       'gt_bboxes_3d', 'gt_labels_3d', 'centers_2d',
+                       'depths'])
+        ],
+        modality=dict(use_lidar=False, use_camera=True),
+        load_type='fov_image_based',
+        box_type_3d='Camera',
+        metainfo=dict(classes=CLASSES),
+        test_mode=False)
+    assert len(dataset) == NUM_VAL
+    sample = dataset[0]
+    assert tuple(sample['inputs']['img'].shape) == (3, 375, 1242)
+    gt3d = sample['data_samples'].gt_instances_3d
+    assert isinstance(gt3d.bboxes_3d, CameraInstance3DBoxes)
+    assert len(gt3d.bboxes_3d) > 0
+    # the projected 3D centre of every box lies where centers_2d says
+    cam2img = np.array(sample['data_samples'].metainfo['cam2img'])
+    centre = gt3d.bboxes_3d.gravity_center.numpy()
+    uvw = (cam2img[:3, :3] @ centre.T).T + cam2img[:3, 3]
+    uv = uvw[:, :2] / uvw[:, 2:]
+    assert np.allclose(uv, gt3d.centers_2d.numpy(), atol=0.05)
+
+
+def ground_truth_predictions(infos, perturb):
+    """KittiMetric inputs: each frame's label_2 boxes as predictions."""
+    gen = np.random.default_rng(0)
+    results = []
+    for idx, info in enumerate(infos):
+        inst = [i for i in info['instances'] if i['bbox_label'] >= 0]
+        boxes = np.array([i['bbox_3d'] for i in inst], np.float32).reshape(
+            -1, 7)
+        if perturb:
+            boxes[:, :3] += gen.uniform(-SHIFT_M, SHIFT_M, (len(boxes), 3))
+            boxes[:, 6] += SHIFT_RAD
+        labels = torch.tensor([i['bbox_label'] for i in inst],
+                              dtype=torch.long)
+        scores = torch.ones(len(inst))
+        pred_3d = InstanceData(
+            bboxes_3d=CameraInstance3DBoxes(torch.from_numpy(boxes)),
+            scores_3d=scores, labels_3d=labels)
+        pred_2d = InstanceData(
+            bboxes=torch.tensor([i['bbox'] for i in inst],
+                                dtype=torch.float32).reshape(-1, 4),
+            scores=scores, labels=labels)
+        results.append(
+            dict(pred_instances_3d=pred_3d, pred_instances=pred_2d,
+                 sample_idx=idx))
+    return results
+
+
+def evaluate(demo_root, perturb):
+    ann_file = str(demo_root / 'kitti_infos_val.pkl')
+    metric = KittiMetric(ann_file=ann_file, metric='bbox')
+    metric.dataset_meta = dict(classes=CLASSES)
+    infos = load(ann_file)['data_list']
+    return infos, metric.compute_metrics(
+        ground_truth_predictions(infos, perturb))
+
+
+def test_ground_truth_scores_100_on_cpu(demo_root):
+    infos, res = evaluate(demo_root, perturb=True)
+    levels = [lvl for info in infos for lvl in car_levels(info)]
+    # KITTI difficulties are cumulative: moderate includes easy, etc.
+    assert sum(lvl == 0 for lvl in levels) >= 41, 'fixture too small'
+    for diff in ('easy', 'moderate', 'hard'):
+        assert res[f'pred_instances/KITTI/Car_2D_AP40_{diff}_strict'] == \
+            pytest.approx(100.0)
+        for kind in ('2D', 'BEV', '3D'):
+            key = f'pred_instances_3d/KITTI/Car_{kind}_AP40_{diff}_strict'
+            assert res[key] == pytest.approx(100.0), key
+
+
+def test_a_shifted_detector_loses_3d_ap(demo_root):
+    """Guard: the metric really looks at the 3D boxes (a 1.5 m depth error
+    keeps 2D AP and drops 3D AP at IoU 0.7)."""
+    ann_file = str(demo_root / 'kitti_infos_val.pkl')
+    metric = KittiMetric(ann_file=ann_file, metric='bbox')
+    metric.dataset_meta = dict(classes=CLASSES)
+    infos = load(ann_file)['data_list']
+    results = ground_truth_predictions(infos, perturb=True)
+    for res in results:
+        res['pred_instances_3d'].bboxes_3d.tensor[:, 2] += 1.5
+    out = metric.compute_metrics(results)
+    assert out['pred_instances/KITTI/Car_2D_AP40_moderate_strict'] == \
+        pytest.approx(100.0)
+    assert out['pred_instances_3d/KITTI/Car_3D_AP40_moderate_strict'] < 50
