@@ -722,3 +722,11 @@ def test_loaded_image_is_bgr_with_shapes(tmp_path):
     out = MonoDGPLoadImageFromFile()(info)
     np.testing.assert_array_equal(out['img'], img)
     assert out['img_shape'] == (20, 30) and out['ori_shape'] == (20, 30)
+
+
+def test_label_filter_keep_labels_is_the_official_writelist():
+    objs = [make_object((0, 100, 50, 200), label=lbl) for lbl in (0, 1, 2)]
+    kept = MonoDGPLabelFilter(keep_labels=[2])(make_results(objs))
+    np.testing.assert_array_equal(kept['gt_labels_3d'], [2])
+    kept = MonoDGPLabelFilter()(make_results(objs))
+    np.testing.assert_array_equal(kept['gt_labels_3d'], [0, 1, 2])

@@ -14,7 +14,9 @@
 #       bgr_to_rgb=True)
 dataset_type = 'MonoDGPKittiDataset'
 data_root = 'data/kitti/'
-class_names = ['Pedestrian', 'Cyclist', 'Car']  # official writelist: ['Car']
+class_names = ['Pedestrian', 'Cyclist', 'Car']  # 3 logits, as official
+# classes that become training targets: the official writelist is ['Car']
+train_classes = ['Car']
 input_modality = dict(use_lidar=False, use_camera=True)
 metainfo = dict(classes=class_names)
 backend_args = None
@@ -47,7 +49,8 @@ train_pipeline = load_pipeline + [
         type='MonoDGPLabelFilter',
         min_depth=2.0,
         max_depth=65.0,
-        partner_max_depth=False),
+        partner_max_depth=False,
+        keep_labels=[class_names.index(name) for name in train_classes]),
     dict(
         type='MonoDGPAffineResize',
         input_size=input_size,
@@ -121,4 +124,9 @@ visualizer = dict(
 # train pipeline of the "w/o Mixup3D" rows of the paper's Table 4
 train_pipeline_no_mixup = [
     t for t in train_pipeline if t['type'] != 'Mixup3D'
+]
+# train pipeline of monodgp_kitti_3class.py: every class is a target
+train_pipeline_3class = [
+    dict(t, keep_labels=None) if t['type'] == 'MonoDGPLabelFilter' else t
+    for t in train_pipeline
 ]

@@ -12,6 +12,8 @@ that read only label fields run before the affine
 official order, so the region mask sees exactly the objects that passed
 class, level and depth.
 """
+from typing import Optional, Sequence
+
 import numpy as np
 from mmcv.transforms import BaseTransform
 from mmdet3d.registry import TRANSFORMS
@@ -62,7 +64,9 @@ class MonoDGPLabelFilter(BaseTransform):
     Keeps an object iff all hold:
 
     - its label is a training class (``gt_labels_3d >= 0``; the dataset
-      maps classes outside ``metainfo['classes']`` and DontCare to -1);
+      maps classes outside ``metainfo['classes']`` and DontCare to -1) and,
+      if ``keep_labels`` is given, one of them (the official ``writelist``:
+      3 class logits, only Cars trained);
     - its official KITTI level is known (:func:`kitti_level_known`, from
       the label box height in ORIGINAL pixels, truncation and occlusion);
     - ``min_depth <= z`` and, unless it is a Mixup3D partner object and
@@ -89,15 +93,19 @@ class MonoDGPLabelFilter(BaseTransform):
         max_depth (float): Maximum z in metres. Defaults to 65.
         partner_max_depth (bool): Apply ``max_depth`` to Mixup3D partner
             objects too. Defaults to False (official).
+        keep_labels (Sequence[int], optional): Labels that are trained;
+            None keeps every class of the dataset. Defaults to None.
     """
 
     def __init__(self,
                  min_depth: float = 2.0,
                  max_depth: float = 65.0,
-                 partner_max_depth: bool = False) -> None:
+                 partner_max_depth: bool = False,
+                 keep_labels: Optional[Sequence[int]] = None) -> None:
         self.min_depth = min_depth
         self.max_depth = max_depth
         self.partner_max_depth = partner_max_depth
+        self.keep_labels = None if keep_labels is None else list(keep_labels)
 
     def keep_mask(self, results: dict) -> np.ndarray:
         """The bool (N, ) mask of objects that pass.
@@ -114,7 +122,10 @@ class MonoDGPLabelFilter(BaseTransform):
         near_enough = z <= self.max_depth
         if not self.partner_max_depth:
             near_enough |= partner
-        is_class = np.asarray(results['gt_labels_3d']) >= 0
+        labels = np.asarray(results['gt_labels_3d'])
+        is_class = labels >= 0
+        if self.keep_labels is not None:
+            is_class &= np.isin(labels, self.keep_labels)
         level_known = kitti_level_known(results['gt_bboxes'],
                                         results['truncated'],
                                         results['occluded'])
@@ -135,7 +146,8 @@ class MonoDGPLabelFilter(BaseTransform):
         """str: Return a string that describes the module."""
         return (f'{self.__class__.__name__}(min_depth={self.min_depth}, '
                 f'max_depth={self.max_depth}, '
-                f'partner_max_depth={self.partner_max_depth})')
+                f'partner_max_depth={self.partner_max_depth}, '
+                f'keep_labels={self.keep_labels})')
 
 
 @TRANSFORMS.register_module()
