@@ -322,5 +322,9 @@ def test_different_seed_differs(dataset, tmp_path):
 def test_convert_reports_missing_converter(monkeypatch, tmp_path, capsys):
     # A None entry makes any import below the package fail fast.
     monkeypatch.setitem(sys.modules, 'projects.MonoDGP.monodgp', None)
+    # also when an earlier test imported the converter already
+    monkeypatch.setitem(sys.modules,
+                        'projects.MonoDGP.monodgp.converters.kitti_mono',
+                        None)
     assert cli.convert(tmp_path) is False
     assert 'converter could not be imported' in capsys.readouterr().err
