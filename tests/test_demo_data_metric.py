@@ -140,3 +140,43 @@ def test_a_shifted_detector_loses_3d_ap(demo_root):
     assert out['pred_instances/KITTI/Car_2D_AP40_moderate_strict'] == \
         pytest.approx(100.0)
     assert out['pred_instances_3d/KITTI/Car_3D_AP40_moderate_strict'] < 50
+
+
+def test_format_only_names_files_by_frame_id(demo_root, tmp_path):
+    """The val frames are 000002.. (positions 0..): files carry the ids."""
+    from projects.MonoDGP.monodgp.evaluation import MonoDGPKittiMetric
+    ann_file = str(demo_root / 'kitti_infos_val.pkl')
+    prefix = str(tmp_path / 'submission')
+    metric = MonoDGPKittiMetric(
+        ann_file=ann_file, metric='bbox', format_only=True,
+        submission_prefix=prefix)
+    metric.dataset_meta = dict(classes=CLASSES)
+    infos = load(ann_file)['data_list']
+    results = ground_truth_predictions(infos, perturb=False)
+    results[0]['pred_instances_3d'] = results[0]['pred_instances_3d'][:0]
+    metric.compute_metrics(results)
+    out_dir = tmp_path / 'submission' / 'pred_instances_3d'
+    names = sorted(p.name for p in out_dir.iterdir())
+    assert names == [f"{int(info['sample_idx']):06d}.txt" for info in infos]
+    assert names[0] == '000002.txt'
+    first = (out_dir / names[0]).read_text()
+    assert first == ''  # a frame without detections still gets its file
+    lines = (out_dir / names[1]).read_text().splitlines()
+    assert lines and all(len(line.split()) == 16 for line in lines)
+
+
+def test_first_frame_without_detections_is_still_evaluated(demo_root):
+    """mmdet3d's KittiMetric drops the 3D entry when frame 0 is empty."""
+    from projects.MonoDGP.monodgp.evaluation import MonoDGPKittiMetric
+    ann_file = str(demo_root / 'kitti_infos_val.pkl')
+    infos = load(ann_file)['data_list']
+    outputs = {}
+    for metric_type in (KittiMetric, MonoDGPKittiMetric):
+        results = ground_truth_predictions(infos, perturb=True)
+        results[0]['pred_instances_3d'] = results[0]['pred_instances_3d'][:0]
+        metric = metric_type(ann_file=ann_file, metric='bbox')
+        metric.dataset_meta = dict(classes=CLASSES)
+        outputs[metric_type] = metric.compute_metrics(results)
+    key = 'pred_instances_3d/KITTI/Car_3D_AP40_moderate_strict'
+    assert key not in outputs[KittiMetric]  # the mmdet3d 1.4 behaviour
+    assert outputs[MonoDGPKittiMetric][key] > 90

@@ -43,6 +43,18 @@ default_hooks = dict(
         save_best='Kitti metric/pred_instances_3d/KITTI/'
         'Car_3D_AP40_moderate_strict',
         rule='greater'))
+custom_hooks = [
+    # NaN / inf in the loss stops training naming the term (skip=True skips
+    # such steps instead)
+    dict(type='NonFiniteLossHook', skip=False),
+    # Ctrl-C saves a checkpoint that `--resume` picks up
+    dict(type='InterruptCheckpointHook'),
+    # resume mid-epoch with the same data order and random state
+    dict(type='MidEpochResumeHook'),
+    # load_from / resume of a checkpoint of another model fails loudly
+    dict(type='CheckpointMatchHook', min_ratio=0.5),
+]
+train_dataloader = dict(sampler=dict(type='ResumableSampler', shuffle=True))
 vis_backends = [dict(type='LocalVisBackend'), dict(type='TensorboardVisBackend')]
 visualizer = dict(
     type='Det3DLocalVisualizer', vis_backends=vis_backends, name='visualizer')

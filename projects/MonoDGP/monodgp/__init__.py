@@ -12,11 +12,14 @@ from .datasets import (Mixup3D, MonoDGPAffineResize, MonoDGPAlphaTarget,
                        MonoDGPLabelFilter, MonoDGPLoadAnnotations3D,
                        MonoDGPLoadImageFromFile, MonoDGPPhotoMetricDistortion,
                        MonoDGPRandomFlip3D, MonoDGPRegionMask,
-                       PackMonoDGPInputs)
+                       MonoDGPWaymoDataset, PackMonoDGPInputs)
 from .depth_predictor import DepthPredictor
-from .evaluation import install_cpu_rotate_iou
+from .evaluation import (MonoDGPKittiMetric, WaymoMonoMetric,
+                         install_cpu_rotate_iou)
 from .geometry_error_coder import GeometryErrorCoder
 from .group_hungarian_assigner import GroupHungarianAssigner
+from .hooks import (CheckpointMatchHook, InterruptCheckpointHook,
+                    MidEpochResumeHook, NonFiniteLossHook, ResumableSampler)
 from .layers import (BoxAwareDeformableAttention, DepthGuidedDecoder3D,
                      VisualDecoder2D)
 from .losses import (DepthMapFocalLoss, DimAwareL1Loss, HeadingBinLoss,
@@ -36,10 +39,13 @@ __all__ = [
     'MonoDGPKittiDataset', 'MonoDGPLabelFilter', 'MonoDGPLoadAnnotations3D',
     'MonoDGPLoadImageFromFile', 'MonoDGPPhotoMetricDistortion',
     'MonoDGPRandomFlip3D', 'MonoDGPRegionMask', 'PackMonoDGPInputs',
+    'MonoDGPWaymoDataset', 'MonoDGPKittiMetric', 'WaymoMonoMetric',
     'DepthPredictor', 'install_cpu_rotate_iou', 'GeometryErrorCoder',
     'GroupHungarianAssigner', 'BoxAwareDeformableAttention',
     'DepthGuidedDecoder3D', 'VisualDecoder2D', 'DepthMapFocalLoss',
     'DimAwareL1Loss', 'HeadingBinLoss', 'LaplacianDepthLoss',
     'RegionDiceLoss', 'BoxSidesL1Cost', 'Center3DL1Cost', 'MonoDGP',
-    'MonoDGPHead', 'RegionSegmentationHead'
+    'MonoDGPHead', 'RegionSegmentationHead', 'CheckpointMatchHook',
+    'InterruptCheckpointHook', 'MidEpochResumeHook', 'NonFiniteLossHook',
+    'ResumableSampler'
 ]

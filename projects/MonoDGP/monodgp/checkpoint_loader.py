@@ -51,7 +51,7 @@ def load_local_checkpoint(filename: str,
     try:
         return torch.load(
             filename, map_location=map_location, weights_only=False)
-    except (EOFError, RuntimeError, pickle.UnpicklingError,
+    except (EOFError, OSError, RuntimeError, pickle.UnpicklingError,
             zipfile.BadZipFile, ValueError) as err:
         raise CheckpointReadError(
             f'Cannot read checkpoint {filename}: the file is truncated or '

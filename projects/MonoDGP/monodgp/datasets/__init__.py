@@ -1,6 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """MonoDGP datasets and transforms (registered in mmdet3d's registries)."""
 from .monodgp_kitti_dataset import MonoDGPKittiDataset
+from .monodgp_waymo_dataset import MonoDGPWaymoDataset
 from .transforms import (ImageLoadError, Mixup3D, MonoDGPAffineResize,
                          MonoDGPAlphaTarget, MonoDGPCenterFilter,
                          MonoDGPLabelFilter, MonoDGPLoadAnnotations3D,
@@ -9,7 +10,7 @@ from .transforms import (ImageLoadError, Mixup3D, MonoDGPAffineResize,
                          MonoDGPRegionMask, PackMonoDGPInputs)
 
 __all__ = [
-    'MonoDGPKittiDataset', 'ImageLoadError', 'MonoDGPLoadImageFromFile',
+    'MonoDGPKittiDataset', 'MonoDGPWaymoDataset', 'ImageLoadError', 'MonoDGPLoadImageFromFile',
     'MonoDGPLoadAnnotations3D', 'MonoDGPPhotoMetricDistortion',
     'MonoDGPRandomFlip3D', 'Mixup3D', 'MonoDGPAlphaTarget',
     'MonoDGPLabelFilter', 'MonoDGPAffineResize', 'MonoDGPRegionMask',

@@ -111,7 +111,8 @@ val_dataloader = dict(
 test_dataloader = val_dataloader
 
 val_evaluator = dict(
-    type='KittiMetric',
+    # mmdet3d's KittiMetric, with submission files named by frame id
+    type='MonoDGPKittiMetric',
     ann_file=data_root + 'kitti_infos_val.pkl',
     metric='bbox',
     backend_args=backend_args)

@@ -1,0 +1,31 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""SMOKE (mmdet3d 1.4.0's own config) on MonoDGP's KITTI data and metric.
+
+Differences from ``mmdet3d::smoke/smoke_dla34_dlaneck_gn-all_4xb8-6x_kitti-mono3d.py``:
+
+* ``data_root='data/kitti/'`` with MonoDGP's info files and ``KittiMetric``
+  (``metric='bbox'``), so the numbers compare with ``monodgp_kitti.py``.
+* ``custom_imports`` loads the MonoDGP plugin, whose numba CPU port of the
+  rotated IoU lets ``KittiMetric`` run without CUDA.
+* Pipeline pitfalls (host facts 2.4): SMOKE's ``AffineResize`` keeps
+  ``cam2img`` and the head uses ``trans_mat``, which is correct; the
+  remaining one, ``RandomFlip3D`` not negating ``cam2img[0][3]`` (about
+  44.9 px on KITTI P2, mmdet3d #1603), needs a new transform and is left as
+  in mmdet3d.
+* The ImageNet-pretrained DLA-34 stays an ``init_cfg``; offline runs and
+  tests set ``model.backbone.init_cfg=None``.
+"""
+_base_ = [
+    'mmdet3d::smoke/smoke_dla34_dlaneck_gn-all_4xb8-6x_kitti-mono3d.py'
+]
+custom_imports = dict(
+    imports=['projects.MonoDGP.monodgp'], allow_failed_imports=False)
+
+data_root = 'data/kitti/'
+train_dataloader = dict(dataset=dict(data_root=data_root))
+val_dataloader = dict(dataset=dict(data_root=data_root))
+test_dataloader = val_dataloader
+val_evaluator = dict(
+    type='KittiMetric', ann_file=data_root + 'kitti_infos_val.pkl',
+    metric='bbox')
+test_evaluator = val_evaluator

@@ -1,0 +1,158 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Resume an epoch-based run in the middle of an epoch, same data order.
+
+mmengine 0.10.7 restores ``epoch`` and ``iter`` from the checkpoint, but
+``EpochBasedTrainLoop.run_epoch`` enumerates the dataloader from its first
+batch: a run resumed from an ``iter_N.pth`` written mid-epoch trains the
+already-seen batches of that epoch again (the epoch gets longer, the data
+order shifts) and the global RNG restarts from the config seed.
+``IterBasedTrainLoop`` does fast-forward its dataloader iterator, but the
+RNG is not restored either.
+
+:class:`ResumableSampler` is mmengine's ``DefaultSampler`` that can skip the
+first samples of its next pass; :class:`MidEpochResumeHook` saves the RNG
+states (python, numpy, torch, cuda) in every checkpoint and, after a
+mid-epoch resume, makes the sampler skip the consumed samples and restores
+the RNG right when the first resumed batch is drawn. With ``num_workers=0``
+the resumed run is then step-for-step the uninterrupted one; with workers
+the data order is still exact, worker-side augmentation randomness is not.
+Batch samplers that regroup indices (e.g. aspect-ratio grouping) are not
+covered: skipping samples is only equal to skipping batches with the
+default ``BatchSampler``.
+"""
+import logging
+import random
+from typing import Iterator, Optional
+
+import numpy as np
+import torch
+from mmdet3d.registry import DATA_SAMPLERS, HOOKS
+from mmengine.dataset import DefaultSampler
+from mmengine.hooks import Hook
+from mmengine.logging import print_log
+from mmengine.runner import EpochBasedTrainLoop
+
+__all__ = [
+    'ResumableSampler', 'MidEpochResumeHook', 'get_rng_state',
+    'set_rng_state'
+]
+
+RNG_KEY = 'rng_state'
+
+
+def get_rng_state() -> dict:
+    """The python, numpy, torch and (if any) cuda RNG states."""
+    state = dict(
+        python=random.getstate(),
+        numpy=np.random.get_state(),
+        torch=torch.get_rng_state())
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        state['cuda'] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state: dict) -> None:
+    """Restore what :func:`get_rng_state` returned."""
+    random.setstate(state['python'])
+    np.random.set_state(state['numpy'])
+    torch.set_rng_state(state['torch'])
+    if 'cuda' in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state['cuda'])
+
+
+@DATA_SAMPLERS.register_module()
+class ResumableSampler(DefaultSampler):
+    """``DefaultSampler`` whose next pass can skip its first samples.
+
+    Same arguments and order as :class:`mmengine.dataset.DefaultSampler`.
+    ``len()`` stays the full epoch, so ``runner.max_iters`` is unchanged.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._skip = 0
+        self._rng_state: Optional[dict] = None
+
+    def resume_from(self, num_samples: int,
+                    rng_state: Optional[dict] = None) -> None:
+        """Skip ``num_samples`` (this rank's) in the next pass only.
+
+        Args:
+            num_samples (int): Samples of this rank already consumed.
+            rng_state (dict, optional): RNG states restored when the pass
+                starts, i.e. just before the first resumed sample is loaded.
+        """
+        self._skip = int(num_samples)
+        self._rng_state = rng_state
+
+    def __iter__(self) -> Iterator[int]:
+        indices = list(super().__iter__())
+        skip, self._skip = self._skip, 0
+        if self._rng_state is not None:
+            set_rng_state(self._rng_state)
+            self._rng_state = None
+        return iter(indices[skip:])
+
+
+@HOOKS.register_module()
+class MidEpochResumeHook(Hook):
+    """Continue a resumed run exactly where its checkpoint was written.
+
+    Keep it in ``custom_hooks`` of every run that may be resumed (it also
+    writes the RNG state into the checkpoints) and use
+    ``sampler=dict(type='ResumableSampler', shuffle=True)`` in the train
+    dataloader of epoch-based runs.
+    """
+
+    priority = 'VERY_LOW'
+
+    def __init__(self) -> None:
+        self._rng_state: Optional[dict] = None
+        self._restore_at_iter = False
+
+    def before_save_checkpoint(self, runner, checkpoint: dict) -> None:
+        """Store the RNG states in ``checkpoint['meta']``."""
+        checkpoint.setdefault('meta', {})[RNG_KEY] = get_rng_state()
+
+    def after_load_checkpoint(self, runner, checkpoint: dict) -> None:
+        """Keep the RNG states of a checkpoint being resumed."""
+        if runner._resume and isinstance(checkpoint, dict):
+            self._rng_state = checkpoint.get('meta', {}).get(RNG_KEY)
+
+    def before_train(self, runner) -> None:
+        """Skip the consumed part of the resumed epoch."""
+        if runner.iter == 0:
+            return
+        if not isinstance(runner.train_loop, EpochBasedTrainLoop):
+            # IterBasedTrainLoop fast-forwards its iterator itself
+            self._restore_at_iter = self._rng_state is not None
+            return
+        self._skip_consumed(runner)
+
+    def before_train_iter(self, runner, batch_idx: int,
+                          data_batch=None) -> None:
+        """Restore the RNG of an iteration-based resume."""
+        if self._restore_at_iter:
+            set_rng_state(self._rng_state)
+            self._restore_at_iter = False
+
+    def _skip_consumed(self, runner) -> None:
+        loader = runner.train_dataloader
+        done = runner.iter - runner.epoch * len(loader)
+        if done <= 0:  # checkpoint of an epoch end: the RNG goes on here
+            if self._rng_state is not None:
+                set_rng_state(self._rng_state)
+            return
+        sampler = loader.sampler
+        if not isinstance(sampler, ResumableSampler):
+            print_log(
+                f'Resumed at iteration {runner.iter}, {done} batches into '
+                f'epoch {runner.epoch + 1}, but the train sampler is '
+                f'{type(sampler).__name__}: mmengine restarts the epoch '
+                'from its first batch. Use ResumableSampler to continue.',
+                logger='current', level=logging.WARNING)
+            return
+        sampler.resume_from(done * loader.batch_size, self._rng_state)
+        print_log(f'Mid-epoch resume: skipping the {done} batches of epoch '
+                  f'{runner.epoch + 1} trained before the checkpoint.',
+                  logger='current', level=logging.INFO)

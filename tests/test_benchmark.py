@@ -1,0 +1,122 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Tests of ``tools/benchmark.py`` and of the peer configs in ``configs/``.
+
+The fast tests run the tool on the smallest MonoDGP config at 64x128 with
+two timed runs and no training step, and build SMOKE / PGD / MonoFlex with
+one tiny forward each; the training steps and profiles are ``slow``.
+"""
+import json
+import os.path as osp
+import sys
+
+import pytest
+import torch
+from mmengine.config import Config
+
+sys.path.insert(0, osp.join(osp.dirname(osp.dirname(__file__)), 'tools'))
+import benchmark  # noqa: E402
+
+SMALL = 'projects/MonoDGP/configs/backbones/monodgp_r18_kitti.py'
+PEERS = [
+    'configs/smoke_dla34_kitti-mono3d.py',
+    'configs/pgd_r101_kitti-mono3d.py',
+    'configs/monoflex_dla34_kitti-mono3d.py',
+]
+TINY = ['--shape', '64', '128', '--runs', '2', '--warmup', '1']
+KEYS = ('params_total', 'params_trainable', 'macs_g', 'latency_median_s',
+        'latency_min_s', 'latency_max_s', 'train_step_median_s',
+        'peak_mem_mb')
+
+
+def _run(tmp_path, config, *extra):
+    """Run the tool's ``main`` and return the JSON entry of ``config``."""
+    out = tmp_path / 'bench.json'
+    benchmark.main([config, *TINY, '--json', str(out), *extra])
+    data = json.loads(out.read_text())
+    assert set(data['environment']) >= {'torch', 'threads', 'load_avg_1m'}
+    return data['results'][config]
+
+
+def test_tool_writes_documented_keys(tmp_path):
+    result = _run(tmp_path, SMALL, '--no-train')
+    assert set(KEYS) <= set(result)
+    model = benchmark.build_model(benchmark.load_config(SMALL))
+    assert result['params_total'] == sum(p.numel()
+                                         for p in model.parameters())
+    assert result['params_trainable'] == sum(
+        p.numel() for p in model.parameters() if p.requires_grad)
+    assert result['params_trainable'] < result['params_total']  # frozen stem
+    assert 0 < result['latency_min_s'] <= result['latency_median_s'] \
+        <= result['latency_max_s']
+    assert result['latency_runs'] == 2
+    assert result['train_step_median_s'] is None
+    assert result['peak_mem_mb'] is not None
+    # counted MACs: convolutions, linear layers, attention matmuls, the
+    # deformable attention's grid_sample; both counters roughly agree
+    assert result['macs_g'] > 0
+    assert result['flops_g'] == pytest.approx(2 * result['macs_g'])
+    by_op = result['macs_g_by_operator']
+    assert {'conv', 'linear', 'bmm', 'grid_sampler', 'baddbmm'} <= set(by_op)
+    assert sum(by_op.values()) == pytest.approx(result['macs_g'])
+    assert result['macs_g_torch'] == pytest.approx(result['macs_g'], rel=0.1)
+    assert 'aten::baddbmm' not in result['macs_skipped_ops']
+
+
+def test_expand_configs_skips_bases():
+    found = benchmark.expand_configs(['projects/MonoDGP/configs', 'configs'])
+    assert 'projects/MonoDGP/configs/monodgp_kitti.py' in found
+    assert all('_base_' not in p for p in found)
+    assert set(PEERS) <= set(found)
+
+
+def test_samples_carry_the_peer_metainfo():
+    inputs, samples = benchmark.make_batch(2, (64, 128), num_gts=3)
+    assert inputs['imgs'].shape == (2, 3, 64, 128)
+    meta = samples[0].metainfo
+    for key in ('cam2img', 'trans_mat', 'affine_aug', 'pad_shape',
+                'img_shape', 'scale_factor', 'box_type_3d'):
+        assert key in meta
+    assert len(samples[1].gt_instances_3d) == 3
+    assert samples[1].gt_region_mask.shape == (64, 128)
+
+
+@pytest.mark.parametrize('path', PEERS)
+def test_peer_config_settings(path):
+    cfg = Config.fromfile(path)
+    assert cfg.custom_imports['imports'] == ['projects.MonoDGP.monodgp']
+    assert cfg.train_dataloader.dataset.data_root == 'data/kitti/'
+    assert cfg.test_dataloader.dataset.data_root == 'data/kitti/'
+    assert cfg.val_evaluator.type == 'KittiMetric'
+    assert cfg.test_evaluator.ann_file == 'data/kitti/kitti_infos_val.pkl'
+    pipelines = (cfg.train_dataloader.dataset.pipeline,
+                 cfg.test_dataloader.dataset.pipeline)
+    for pipeline in pipelines:  # no resize that leaves cam2img unscaled
+        assert not {'Resize', 'mmdet.Resize'} & {t.type for t in pipeline}
+    assert cfg.model.backbone.init_cfg.type == 'Pretrained'
+
+
+@pytest.mark.parametrize('path', PEERS)
+def test_peer_builds_and_runs_tiny_forward(path):
+    cfg = benchmark.load_config(path)
+    assert cfg.model.backbone.init_cfg is None
+    model = benchmark.build_model(cfg).eval()
+    inputs, samples = benchmark.make_batch(1, (64, 128))
+    with torch.no_grad():
+        out = benchmark.predict(model, inputs, samples)
+    tensors = benchmark._tensors(out)
+    if tensors:  # MonoFlex: the head's raw outputs
+        assert all(torch.isfinite(t).all() for t in tensors)
+    else:
+        assert len(out) == 1 and 'pred_instances_3d' in out[0]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('path', PEERS + [SMALL])
+def test_train_step_and_profile(tmp_path, path):
+    result = _run(tmp_path, path, '--train-batch', '2', '--train-runs', '1',
+                  '--no-flops', '--profile', str(tmp_path / 'prof'))
+    assert result['train_step_median_s'] > 0
+    assert result['train_steps']['2']['peak_mem_mb'] > 0
+    assert len(result['profile_files']) == 2
+    for file in result['profile_files']:
+        assert 'Self CPU' in open(file).read()

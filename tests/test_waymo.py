@@ -1,0 +1,180 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Waymo front-camera config, dataset and CPU Waymo metric of MonoDGP."""
+import os.path as osp
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+from mmdet3d.utils import register_all_modules
+from mmengine.config import Config
+
+from projects.MonoDGP.monodgp.datasets import monodgp_waymo_dataset  # noqa
+from projects.MonoDGP.monodgp.evaluation import waymo_mono_metric as wmm
+
+__all__ = []
+
+register_all_modules()
+
+ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
+CONFIG = osp.join(ROOT, 'projects/MonoDGP/configs/monodgp_waymo.py')
+FIXTURE = osp.join(ROOT, 'tests/data/waymo/kitti_format')
+IMAGE_HW = (1280, 1920)
+IMAGES = ('0000000.jpg', '1000000.jpg')
+
+
+def _cars(num: int, start: float = 10.0, step: float = 7.0) -> np.ndarray:
+    """Waymo vehicle boxes along x."""
+    x = start + step * np.arange(num)
+    return np.c_[x, np.zeros(num), np.full(num, 1.0), np.full(num, 4.5),
+                 np.full(num, 2.0), np.full(num, 1.6), np.full(num, 0.3)]
+
+
+def _frame(box, level=None, score=None):
+    """A frame dict of vehicles."""
+    num = len(box)
+    return dict(box=box, type=np.ones(num, np.int64),
+                level=np.ones(num, np.int64) if level is None else level,
+                score=np.linspace(0.9, 0.5, num) if score is None else score)
+
+
+@pytest.fixture(scope='module')
+def data_root(tmp_path_factory):
+    """The mmdet3d fixture infos plus random front-camera images."""
+    root = tmp_path_factory.mktemp('waymo')
+    for name in ('waymo_infos_train.pkl', 'waymo_infos_val.pkl'):
+        shutil.copy(osp.join(FIXTURE, name), root / name)
+    img_dir = root / 'training' / 'image_0'
+    img_dir.mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    for name in IMAGES:
+        cv2.imwrite(str(img_dir / name),
+                    rng.integers(0, 255, IMAGE_HW + (3, ), np.uint8))
+    return str(root) + '/'
+
+
+def test_config_builds_model():
+    """The config parses, 768x512 input, and the model builds."""
+    from mmdet3d.registry import MODELS
+    cfg = Config.fromfile(CONFIG)
+    assert cfg.auto_scale_lr.enable and cfg.auto_scale_lr.base_batch_size
+    assert cfg.train_dataloader.dataset.load_interval == 3
+    sizes = {t['input_size'] for t in cfg.train_pipeline + cfg.test_pipeline
+             if t['type'] == 'MonoDGPAffineResize'}
+    assert sizes == {(768, 512)}
+    cfg.model.backbone.init_cfg = None
+    import projects.MonoDGP.monodgp  # noqa: F401
+    assert MODELS.build(cfg.model) is not None
+
+
+@pytest.mark.parametrize('split', ['train', 'val'])
+def test_pipeline_on_fixture(data_root, split):
+    """Both pipelines run on the fixture (3x4 cam2img, no truncation)."""
+    from mmdet3d.registry import DATASETS
+    import projects.MonoDGP.monodgp  # noqa: F401
+    cfg = Config.fromfile(CONFIG)
+    loader = cfg.train_dataloader if split == 'train' else cfg.val_dataloader
+    ds_cfg = dict(loader.dataset, data_root=data_root, load_interval=1)
+    if split == 'train':  # the 1 fixture frame: no Mixup3D partner draw
+        ds_cfg['pipeline'] = [
+            t for t in ds_cfg['pipeline'] if t['type'] != 'Mixup3D'
+        ]
+    dataset = DATASETS.build(ds_cfg)
+    info = dataset.get_data_info(0)
+    assert np.asarray(info['images']['CAM_FRONT']['cam2img']).shape == (3, 4)
+    sample = dataset.prepare_data(0)
+    assert tuple(sample['inputs']['img'].shape[-2:]) == (512, 768)
+    if split == 'train':
+        ann = info['ann_info']
+        assert ann['num_lidar_pts'].tolist() == [309]  # matched LiDAR box
+        assert ann['truncated'].tolist() == [0.0]
+
+
+def test_perfect_and_flipped():
+    """Perfect -> AP = APH = 1; heading + pi -> AP 1, APH 0."""
+    gt = _frame(_cars(4))
+    res = wmm.waymo_detection_metrics([gt], [gt])
+    assert res['Vehicle/L1 AP3D'] == pytest.approx(1.0)
+    assert res['Vehicle/L1 APH3D'] == pytest.approx(1.0)
+    flipped = _frame(_cars(4))
+    flipped['box'][:, wmm.HEADING] += np.pi
+    res = wmm.waymo_detection_metrics([flipped], [gt])
+    assert res['Vehicle/L1 AP3D'] == pytest.approx(1.0)
+    assert res['Vehicle/L1 APH3D'] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_half_missed_and_ranges():
+    """Half the GT missed -> AP 0.5; objects land in their range bins."""
+    gt = _frame(_cars(6, start=10.0, step=10.0))  # 10..60 m
+    pred = _frame(gt['box'][::2].copy())  # 10, 30, 50 m
+    res = wmm.waymo_detection_metrics([pred], [gt])
+    assert res['Vehicle/L1 AP3D'] == pytest.approx(0.5, abs=0.01)
+    # bins: [0,30): 10, 20; [30,50): 30, 40; [50,inf): 50, 60
+    for name in ('[0, 30)', '[30, 50)', '[50, +inf)'):
+        assert res[f'Vehicle/L1 AP3D {name}'] == pytest.approx(0.5,
+                                                               abs=0.01)
+    near = _frame(gt['box'][:2].copy())
+    res = wmm.waymo_detection_metrics([near], [gt])
+    assert res['Vehicle/L1 AP3D [0, 30)'] == pytest.approx(1.0)
+    assert res['Vehicle/L1 AP3D [50, +inf)'] == 0.0
+
+
+def test_level_2_includes_level_1():
+    """LEVEL_1 ignores missed LEVEL_2 GT; LEVEL_2 counts both."""
+    gt = _frame(_cars(4), level=np.array([1, 1, 2, 2]))
+    pred = _frame(gt['box'][:2].copy())
+    res = wmm.waymo_detection_metrics([pred], [gt])
+    assert res['Vehicle/L1 AP3D'] == pytest.approx(1.0)
+    assert res['Vehicle/L2 AP3D'] == pytest.approx(0.5, abs=0.01)
+
+
+def test_metric_on_fixture(data_root):
+    """WaymoMonoMetric on the fixture GT with perturbed predictions."""
+    import torch
+    ann_file = data_root + 'waymo_infos_train.pkl'
+    metric = wmm.WaymoMonoMetric(ann_file=ann_file,
+                                 vehicle_iou_thrs=(0.7, 0.5))
+    metric.dataset_meta = dict(classes=['Pedestrian', 'Cyclist', 'Car'])
+    from mmengine.fileio import load
+    row = load(ann_file)['data_list'][0]['cam_instances']['CAM_FRONT'][0]
+    box = torch.tensor([row['bbox_3d']])
+    box[0, 0] += 0.05  # 5 cm: IoU > 0.9
+    sample = dict(sample_idx=0, pred_instances_3d=dict(
+        bboxes_3d=box, scores_3d=torch.tensor([0.8]),
+        labels_3d=torch.tensor([2])))
+    metric.process({}, [sample])
+    res = metric.compute_metrics(metric.results)
+    assert res['Vehicle/L1 AP3D@0.7'] == pytest.approx(1.0)
+    assert res['Vehicle/L1 APH3D@0.5'] == pytest.approx(1.0)
+    assert res['Vehicle/L1 AP3D@0.7 [30, 50)'] == pytest.approx(1.0)
+
+
+@pytest.mark.slow
+def test_waymo_model_forward_768x512():
+    """One loss and one predict pass of the Waymo model at 768x512.
+
+    ResNet-18 backbone (no pretrained weights) to keep it short; still
+    ~35 s on 2 CPU cores, hence slow.
+    """
+    import torch
+    from mmdet3d.registry import MODELS
+
+    from model_utils import make_batch, set_scope
+    set_scope()
+    cfg = Config.fromfile(CONFIG).model
+    cfg.backbone.init_cfg = None
+    cfg.backbone.depth = 18
+    torch.manual_seed(0)
+    model = MODELS.build(cfg)
+    model.init_weights()
+    inputs, samples = make_batch((2, ), input_shape=(512, 768))
+    model.train()
+    losses = model.loss(inputs, samples)
+    assert losses and all(torch.isfinite(v).all() for v in losses.values())
+    model.eval()
+    with torch.no_grad():
+        results = model.predict(inputs, samples)
+    assert len(results) == 1
+    pred = results[0].pred_instances_3d  # untrained: may be empty
+    assert pred.bboxes_3d.tensor.shape[1:] == (7, )
+    assert len(pred.bboxes_3d) == len(pred.scores_3d) == len(pred.labels_3d)

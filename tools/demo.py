@@ -1,0 +1,94 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Train and evaluate MonoDGP on the bundled synthetic demo data, on CPU.
+
+    python tools/demo.py [--data-root data/demo_kitti] [--work-dir DIR]
+        [--config projects/MonoDGP/configs/monodgp_demo.py]
+        [--cfg-options k=v ...]
+
+Creates the demo data if missing, trains ``monodgp_demo.py`` with mmengine's
+runner, evaluates the final weights with mmdet3d's ``KittiMetric`` on the
+demo val split, prints the Car AP table and writes prediction pictures
+(``<work-dir>/<timestamp>/vis_data/vis_image``... see the log).
+"""
+import argparse
+import os.path as osp
+import sys
+
+sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+
+from mmengine.config import Config, DictAction  # noqa: E402
+from mmengine.runner import Runner  # noqa: E402
+
+DEMO_CONFIG = 'projects/MonoDGP/configs/monodgp_demo.py'
+METRIC_PREFIX = 'Kitti metric/pred_instances_3d/KITTI/'
+#: (row label, metric key suffix); "strict" is IoU 0.7, "loose" IoU 0.5
+#: for Cars.
+TABLE_ROWS = (
+    ('Car 3D AP40 moderate @0.7', 'Car_3D_AP40_moderate_strict'),
+    ('Car BEV AP40 moderate @0.7', 'Car_BEV_AP40_moderate_strict'),
+    ('Car 3D AP40 moderate @0.5', 'Car_3D_AP40_moderate_loose'),
+    ('Car BEV AP40 moderate @0.5', 'Car_BEV_AP40_moderate_loose'),
+    ('Car 2D AP40 moderate @0.7', 'Car_2D_AP40_moderate_strict'),
+)
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--config', default=DEMO_CONFIG)
+    parser.add_argument('--data-root', default='data/demo_kitti')
+    parser.add_argument('--work-dir', default='work_dirs/monodgp_demo')
+    parser.add_argument('--vis-interval', type=int, default=10,
+                        help='draw every N-th val image')
+    parser.add_argument('--cfg-options', nargs='+', action=DictAction)
+    return parser.parse_args(argv)
+
+
+def ensure_demo_data(data_root: str) -> None:
+    """Render and convert the demo set unless its val infos exist."""
+    if osp.isfile(osp.join(data_root, 'kitti_infos_val.pkl')):
+        return
+    from projects.MonoDGP.monodgp.converters.kitti_mono import \
+        create_kitti_mono_infos
+    from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
+        create_synthetic_kitti
+    print(f'[demo] creating the demo data in {data_root}')
+    create_synthetic_kitti(data_root, workers=2)
+    create_kitti_mono_infos(data_root, data_root, workers=2)
+
+
+def build_cfg(args) -> Config:
+    cfg = Config.fromfile(args.config)
+    root = args.data_root.rstrip('/') + '/'
+    for loader in ('train_dataloader', 'val_dataloader', 'test_dataloader'):
+        cfg[loader].dataset.data_root = root
+    for evaluator in ('val_evaluator', 'test_evaluator'):
+        cfg[evaluator].ann_file = root + 'kitti_infos_val.pkl'
+    cfg.default_hooks.visualization = dict(
+        type='Det3DVisualizationHook', draw=True, vis_task='mono_det',
+        interval=args.vis_interval, score_thr=0.2, test_out_dir='demo_vis')
+    if args.cfg_options:
+        cfg.merge_from_dict(args.cfg_options)
+    cfg.work_dir = args.work_dir
+    return cfg
+
+
+def format_table(metrics: dict) -> str:
+    """Markdown table of the demo's headline numbers."""
+    lines = ['| metric (demo val) | value |', '|---|---|']
+    for label, key in TABLE_ROWS:
+        lines.append(f'| {label} | {metrics[METRIC_PREFIX + key]:.2f} |')
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> dict:
+    args = parse_args(argv)
+    ensure_demo_data(args.data_root)
+    runner = Runner.from_cfg(build_cfg(args))
+    runner.train()
+    metrics = runner.test()
+    print(format_table(metrics))
+    return metrics
+
+
+if __name__ == '__main__':
+    main()

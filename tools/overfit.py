@@ -1,0 +1,132 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Overfit MonoDGP on a few frames and evaluate on the same frames.
+
+    python tools/overfit.py --data-root DIR [--frames ID ...] [--iters 300]
+        [--repeat 41] [--config CFG] [--work-dir DIR] [--pretrained]
+        [--cfg-options k=v ...]
+
+A check for a data set or a change: trained without augmentation on the
+given frames of a converted KITTI-format folder, the model should reach
+Car 3D AP40 = 100 at IoU 0.7 on those frames. KITTI AP samples 40 recall
+points, so with fewer than 41 ground-truth objects even perfect
+predictions score below 100: ``--repeat K`` evaluates K copies of each
+frame as separate samples (and trains on them).
+"""
+import argparse
+import copy
+import os
+import os.path as osp
+import sys
+
+sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+
+from mmengine.config import Config, DictAction  # noqa: E402
+from mmengine.fileio import dump, load  # noqa: E402
+from mmengine.runner import Runner  # noqa: E402
+
+DEFAULT_CONFIG = 'projects/MonoDGP/configs/monodgp_kitti.py'
+#: Train-time transforms removed for overfitting (random augmentation).
+AUGMENTATIONS = ('MonoDGPPhotoMetricDistortion', 'MonoDGPRandomFlip3D',
+                 'Mixup3D')
+INFO_FILES = ('kitti_infos_trainval.pkl', 'kitti_infos_train.pkl',
+              'kitti_infos_val.pkl')
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--data-root', required=True)
+    parser.add_argument('--frames', nargs='+', type=int, default=None,
+                        help='KITTI frame ids (default: the first frame '
+                        'with a Car)')
+    parser.add_argument('--iters', type=int, default=300)
+    parser.add_argument('--repeat', type=int, default=41)
+    parser.add_argument('--config', default=DEFAULT_CONFIG)
+    parser.add_argument('--work-dir', default='work_dirs/overfit')
+    parser.add_argument('--batch-size', type=int, default=2)
+    parser.add_argument('--lr', type=float, default=2e-4)
+    parser.add_argument('--input-size', nargs=2, type=int, default=None,
+                        metavar=('W', 'H'),
+                        help='network input (default: the config\'s)')
+    parser.add_argument('--pretrained', action='store_true',
+                        help='keep the config\'s pretrained backbone')
+    parser.add_argument('--cfg-options', nargs='+', action=DictAction)
+    return parser.parse_args(argv)
+
+
+def select_infos(data_root: str, frames, repeat: int) -> dict:
+    """The infos of ``frames`` (each ``repeat`` times) from the first info
+    file of ``INFO_FILES`` that holds them all."""
+    for name in INFO_FILES:
+        path = osp.join(data_root, name)
+        if not osp.isfile(path):
+            continue
+        infos = load(path)
+        by_id = {int(i['sample_idx']): i for i in infos['data_list']}
+        if frames is None:
+            frames = [next(idx for idx, info in by_id.items()
+                           if any(inst['bbox_label'] == 2
+                                  for inst in info['instances']))]
+        if all(f in by_id for f in frames):
+            data_list = [
+                copy.deepcopy(by_id[f]) for f in frames for _ in range(repeat)
+            ]
+            return dict(metainfo=infos['metainfo'], data_list=data_list)
+    raise FileNotFoundError(
+        f'no info file in {data_root} ({", ".join(INFO_FILES)}) holds '
+        f'frames {frames}; run tools/create_data.py first')
+
+
+def build_cfg(args, ann_file: str) -> Config:
+    """The config trained and evaluated on ``ann_file``, no augmentation."""
+    cfg = Config.fromfile(args.config)
+    root = osp.abspath(args.data_root) + '/'
+    train = cfg.train_dataloader
+    pipeline = [t for t in train.dataset.pipeline
+                if t['type'] not in AUGMENTATIONS]
+    test_pipeline = cfg.test_dataloader.dataset.pipeline
+    for transform in pipeline + test_pipeline:
+        if transform['type'] == 'MonoDGPAffineResize':
+            transform['random_crop'] = 0.0
+            if args.input_size:
+                transform['input_size'] = tuple(args.input_size)
+    train.update(batch_size=args.batch_size, num_workers=0,
+                 persistent_workers=False)
+    train.dataset.update(data_root=root, ann_file=ann_file,
+                         pipeline=pipeline)
+    for loader in ('val_dataloader', 'test_dataloader'):
+        cfg[loader].update(num_workers=0, persistent_workers=False)
+        cfg[loader].dataset.update(
+            data_root=root, ann_file=ann_file, pipeline=test_pipeline)
+    for evaluator in ('val_evaluator', 'test_evaluator'):
+        cfg[evaluator].ann_file = ann_file
+    cfg.train_cfg = dict(type='IterBasedTrainLoop', max_iters=args.iters,
+                         val_interval=args.iters)
+    cfg.param_scheduler = []
+    cfg.optim_wrapper.optimizer.lr = args.lr
+    cfg.default_hooks.checkpoint = dict(type='CheckpointHook',
+                                        interval=args.iters)
+    cfg.default_hooks.logger = dict(type='LoggerHook', interval=10)
+    if not args.pretrained:
+        cfg.model.backbone.init_cfg = None
+    if args.cfg_options:
+        cfg.merge_from_dict(args.cfg_options)
+    cfg.work_dir = args.work_dir
+    return cfg
+
+
+def main(argv=None) -> dict:
+    args = parse_args(argv)
+    os.makedirs(args.work_dir, exist_ok=True)
+    ann_file = osp.abspath(osp.join(args.work_dir, 'overfit_infos.pkl'))
+    dump(select_infos(args.data_root, args.frames, args.repeat), ann_file)
+    runner = Runner.from_cfg(build_cfg(args, ann_file))
+    runner.train()
+    metrics = runner.test()
+    for key in sorted(metrics):
+        if 'Car' in key:
+            print(f'{key}: {metrics[key]:.2f}')
+    return metrics
+
+
+if __name__ == '__main__':
+    main()
