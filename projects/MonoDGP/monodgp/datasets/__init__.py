@@ -10,7 +10,8 @@ from .transforms import (ImageLoadError, Mixup3D, MonoDGPAffineResize,
                          MonoDGPRegionMask, PackMonoDGPInputs)
 
 __all__ = [
-    'MonoDGPKittiDataset', 'MonoDGPWaymoDataset', 'ImageLoadError', 'MonoDGPLoadImageFromFile',
+    'MonoDGPKittiDataset', 'MonoDGPWaymoDataset', 'ImageLoadError',
+    'MonoDGPLoadImageFromFile',
     'MonoDGPLoadAnnotations3D', 'MonoDGPPhotoMetricDistortion',
     'MonoDGPRandomFlip3D', 'Mixup3D', 'MonoDGPAlphaTarget',
     'MonoDGPLabelFilter', 'MonoDGPAffineResize', 'MonoDGPRegionMask',

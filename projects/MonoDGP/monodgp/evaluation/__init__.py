@@ -2,12 +2,14 @@
 """Evaluation: a CPU path for mmdet3d's KITTI BEV/3D overlaps and a
 KittiMetric that names submission files by frame id."""
 from .kitti_metric import MonoDGPKittiMetric, write_kitti_result
-from .waymo_mono_metric import WaymoMonoMetric, waymo_detection_metrics
 from .rotate_iou_cpu import (ROTATE_IOU_MODULE, cpu_rotate_iou_installed,
                              install_cpu_rotate_iou, rotate_iou_cpu_eval,
                              uninstall_cpu_rotate_iou)
+from .waymo_mono_metric import WaymoMonoMetric, waymo_detection_metrics
 
 __all__ = [
-    'WaymoMonoMetric', 'waymo_detection_metrics',    'MonoDGPKittiMetric', 'write_kitti_result',    'ROTATE_IOU_MODULE', 'rotate_iou_cpu_eval', 'install_cpu_rotate_iou',
-    'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed'
+    'MonoDGPKittiMetric', 'write_kitti_result', 'ROTATE_IOU_MODULE',
+    'rotate_iou_cpu_eval', 'install_cpu_rotate_iou',
+    'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed',
+    'WaymoMonoMetric', 'waymo_detection_metrics'
 ]
