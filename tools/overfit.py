@@ -101,6 +101,8 @@ def build_cfg(args, ann_file: str) -> Config:
         cfg[evaluator].ann_file = ann_file
     cfg.train_cfg = dict(type='IterBasedTrainLoop', max_iters=args.iters,
                          val_interval=args.iters)
+    cfg.log_processor = dict(type='LogProcessor', window_size=10,
+                             by_epoch=False)
     cfg.param_scheduler = []
     cfg.optim_wrapper.optimizer.lr = args.lr
     cfg.default_hooks.checkpoint = dict(type='CheckpointHook',
