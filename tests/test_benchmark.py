@@ -120,3 +120,17 @@ def test_train_step_and_profile(tmp_path, path):
     assert len(result['profile_files']) == 2
     for file in result['profile_files']:
         assert 'Self CPU' in open(file).read()
+
+
+@pytest.mark.slow
+def test_several_configs_run_in_subprocesses(tmp_path):
+    out = tmp_path / 'bench.json'
+    configs = [SMALL, PEERS[2]]
+    benchmark.main([*configs, *TINY, '--no-train', '--no-flops', '--json',
+                    str(out)])
+    results = json.loads(out.read_text())['results']
+    assert list(results) == configs
+    for result in results.values():
+        assert result['latency_median_s'] > 0
+        assert result['peak_mem_mb'] > 0
+    assert 'note' in results[PEERS[2]]  # MonoFlex: what it leaves out

@@ -105,6 +105,10 @@ def parse_args(argv=None):
                         help='write torch.profiler tables of one inference '
                         'and one training step to DIR')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--in-process', action='store_true',
+                        help='benchmark several configs in this process '
+                        '(default: one subprocess each, so that one '
+                        "config's memory does not hide the next one's peak)")
     return parser.parse_args(argv)
 
 
@@ -650,6 +654,30 @@ def benchmark_config(path, args):
     return result
 
 
+def benchmark_subprocess(path, args):
+    """``benchmark_config`` of ``path`` in a fresh Python process."""
+    import subprocess
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        out = osp.join(tmp, 'result.json')
+        argv = [sys.executable, osp.abspath(__file__), path, '--json', out,
+                '--device', args.device, '--shape', *map(str, args.shape),
+                '--batch', str(args.batch), '--runs', str(args.runs),
+                '--warmup', str(args.warmup), '--train-runs',
+                str(args.train_runs), '--num-gts', str(args.num_gts),
+                '--seed', str(args.seed), '--train-batch',
+                *map(str, args.train_batch)]
+        flags = dict(threads=args.threads, profile=args.profile)
+        for name, value in flags.items():
+            if value:
+                argv += [f'--{name}', str(value)]
+        argv += [f'--{name.replace("_", "-")}' for name in
+                 ('no_train', 'no_flops') if getattr(args, name)]
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
+        with open(out) as f:
+            return json.load(f)['results'][path]
+
+
 def environment(args):
     """Machine and software facts the numbers depend on."""
     env = dict(
@@ -700,10 +728,14 @@ def main(argv=None):
     args = parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
+    configs = expand_configs(args.configs)
     results = {}
-    for path in expand_configs(args.configs):
+    for path in configs:
         print(f'benchmarking {path}', file=sys.stderr, flush=True)
-        results[path] = benchmark_config(path, args)
+        if len(configs) == 1 or args.in_process:
+            results[path] = benchmark_config(path, args)
+        else:
+            results[path] = benchmark_subprocess(path, args)
     env = environment(args)
     print(markdown_table(list(results.values())))
     print('\n' + ', '.join(f'{k}={v}' for k, v in env.items()))
