@@ -12,7 +12,7 @@ from mmdet3d.datasets import Det3DDataset, KittiDataset
 from mmdet3d.registry import DATASETS
 from mmdet3d.structures import CameraInstance3DBoxes
 
-__all__ = ['MonoDGPKittiDataset']
+__all__ = ['MonoDGPKittiDataset', 'MixDatasetMixin']
 
 #: label_2 row field -> (ann_info key, dtype, per-instance shape).
 LABEL_ROW_FIELDS = (
@@ -31,8 +31,50 @@ LABEL_FIELDS = (('bbox_label', 'gt_bboxes_labels'), ('bbox_label_3d',
 DEFAULT_CAM = 'CAM2'
 
 
+class MixDatasetMixin:
+    """``prepare_data`` that hands the dataset to :class:`Mixup3D`.
+
+    Mixed into MonoDGP's KITTI and Waymo datasets (before the mmdet3d base
+    class, whose ``prepare_data`` it calls in test mode).
+    """
+
+    def prepare_data(self, index: int) -> Optional[dict]:
+        """Run the pipeline on sample ``index``.
+
+        As ``Det3DDataset.prepare_data``, plus ``results['dataset'] = self``
+        in training.
+
+        Args:
+            index (int): Dataset position.
+
+        Returns:
+            dict | None: The packed sample, or None (training with
+            ``filter_empty_gt``) when it has no objects before or after the
+            pipeline.
+        """
+        if self.test_mode:
+            return super().prepare_data(index)
+        ori_input_dict = self.get_data_info(index)
+        input_dict = copy.deepcopy(ori_input_dict)
+        input_dict['box_type_3d'] = self.box_type_3d
+        input_dict['box_mode_3d'] = self.box_mode_3d
+        if self.filter_empty_gt and len(
+                input_dict['ann_info']['gt_labels_3d']) == 0:
+            return None
+        input_dict['dataset'] = self
+        example = self.pipeline(input_dict)
+        if self.filter_empty_gt and (example is None or len(
+                example['data_samples'].gt_instances_3d.labels_3d) == 0):
+            return None
+        if getattr(self, 'show_ins_var', False) and example is not None:
+            self._show_ins_var(
+                ori_input_dict['ann_info']['gt_labels_3d'],
+                example['data_samples'].gt_instances_3d.labels_3d)
+        return example
+
+
 @DATASETS.register_module()
-class MonoDGPKittiDataset(KittiDataset):
+class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
     """KITTI for MonoDGP: label_2 2D boxes and label fields in training.
 
     In ``load_type='fov_image_based'`` mmdet3d's ``KittiDataset`` replaces
@@ -157,37 +199,3 @@ class MonoDGPKittiDataset(KittiDataset):
         for label in ann_info['gt_labels_3d']:
             self.num_ins_per_cat[label] += 1
         return ann_info
-
-    def prepare_data(self, index: int) -> Optional[dict]:
-        """Run the pipeline on sample ``index``.
-
-        As ``Det3DDataset.prepare_data``, plus ``results['dataset'] = self``
-        in training.
-
-        Args:
-            index (int): Dataset position.
-
-        Returns:
-            dict | None: The packed sample, or None (training with
-            ``filter_empty_gt``) when it has no objects before or after the
-            pipeline.
-        """
-        if self.test_mode:
-            return super().prepare_data(index)
-        ori_input_dict = self.get_data_info(index)
-        input_dict = copy.deepcopy(ori_input_dict)
-        input_dict['box_type_3d'] = self.box_type_3d
-        input_dict['box_mode_3d'] = self.box_mode_3d
-        if self.filter_empty_gt and len(
-                input_dict['ann_info']['gt_labels_3d']) == 0:
-            return None
-        input_dict['dataset'] = self
-        example = self.pipeline(input_dict)
-        if self.filter_empty_gt and (example is None or len(
-                example['data_samples'].gt_instances_3d.labels_3d) == 0):
-            return None
-        if getattr(self, 'show_ins_var', False) and example is not None:
-            self._show_ins_var(
-                ori_input_dict['ann_info']['gt_labels_3d'],
-                example['data_samples'].gt_instances_3d.labels_3d)
-        return example

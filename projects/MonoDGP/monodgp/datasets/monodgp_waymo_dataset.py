@@ -13,12 +13,13 @@ instance the ``num_lidar_pts`` of the LiDAR instance it was projected from
 (matched by centre and size) and derives the Waymo difficulty level from
 it (LEVEL_2 iff at most 5 points).
 """
-import copy
-from typing import List, Optional
+from typing import List
 
 import numpy as np
 from mmdet3d.datasets import WaymoDataset
 from mmdet3d.registry import DATASETS
+
+from .monodgp_kitti_dataset import MixDatasetMixin
 
 __all__ = [
     'MonoDGPWaymoDataset', 'WAYMO_LEVEL_1', 'WAYMO_LEVEL_2',
@@ -127,7 +128,7 @@ def waymo_cam_instances(info: dict,
 
 
 @DATASETS.register_module()
-class MonoDGPWaymoDataset(WaymoDataset):
+class MonoDGPWaymoDataset(MixDatasetMixin, WaymoDataset):
     """mmdet3d's Waymo front-camera dataset with MonoDGP's label fields.
 
     Use with ``load_type='fov_image_based'`` and ``box_type_3d='Camera'``.
@@ -153,36 +154,6 @@ class MonoDGPWaymoDataset(WaymoDataset):
     #: Per-instance label fields copied into ``ann_info``.
     LABEL_FIELDS = (('truncated', np.float32), ('occluded', np.int64),
                     ('num_lidar_pts', np.int64), ('difficulty', np.int64))
-
-    def prepare_data(self, index: int) -> Optional[dict]:
-        """Run the pipeline on sample ``index``.
-
-        Test mode: ``Det3DDataset.prepare_data`` (``WaymoDataset`` has no
-        override). Training: as
-        :meth:`MonoDGPKittiDataset.prepare_data` (``results['dataset'] =
-        self`` for :class:`Mixup3D`; with ``filter_empty_gt``, None for a
-        frame without objects before or after the pipeline).
-
-        Args:
-            index (int): Dataset position.
-
-        Returns:
-            dict | None: The packed sample, or None.
-        """
-        if self.test_mode:
-            return super().prepare_data(index)
-        input_dict = copy.deepcopy(self.get_data_info(index))
-        input_dict['box_type_3d'] = self.box_type_3d
-        input_dict['box_mode_3d'] = self.box_mode_3d
-        if self.filter_empty_gt and len(
-                input_dict['ann_info']['gt_labels_3d']) == 0:
-            return None
-        input_dict['dataset'] = self
-        example = self.pipeline(input_dict)
-        if self.filter_empty_gt and (example is None or len(
-                example['data_samples'].gt_instances_3d.labels_3d) == 0):
-            return None
-        return example
 
     def parse_data_info(self, info: dict):
         """Add the Waymo label fields, then parse as ``WaymoDataset``.
