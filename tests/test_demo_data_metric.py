@@ -118,12 +118,37 @@ def test_ground_truth_scores_100_on_cpu(demo_root):
     levels = [lvl for info in infos for lvl in car_levels(info)]
     # KITTI difficulties are cumulative: moderate includes easy, etc.
     assert sum(lvl == 0 for lvl in levels) >= 41, 'fixture too small'
-    for diff in ('easy', 'moderate', 'hard'):
-        assert res[f'pred_instances/KITTI/Car_2D_AP40_{diff}_strict'] == \
-            pytest.approx(100.0)
-        for kind in ('2D', 'BEV', '3D'):
-            key = f'pred_instances_3d/KITTI/Car_{kind}_AP40_{diff}_strict'
-            assert res[key] == pytest.approx(100.0), key
+    checked = 0
+    for label, name in enumerate(CLASSES):
+        difficulty = [
+            i['difficulty'] for info in infos for i in info['instances']
+            if i['bbox_label'] == label
+        ]
+        for level, diff in enumerate(('easy', 'moderate', 'hard')):
+            if sum(0 <= d <= level for d in difficulty) < 41:
+                continue  # AP40 cannot reach 100 with < 41 objects
+            checked += 1
+            assert res[f'pred_instances/KITTI/{name}_2D_AP40_{diff}_strict'] \
+                == pytest.approx(100.0)
+            for kind in ('2D', 'BEV', '3D'):
+                key = (f'pred_instances_3d/KITTI/{name}_{kind}_AP40_{diff}'
+                       '_strict')
+                assert res[key] == pytest.approx(100.0), key
+    assert checked >= 3
+
+
+def test_empty_predictions_give_zero_ap(demo_root):
+    from projects.MonoDGP.monodgp.evaluation import MonoDGPKittiMetric
+    ann_file = str(demo_root / 'kitti_infos_val.pkl')
+    infos = load(ann_file)['data_list']
+    results = ground_truth_predictions(infos, perturb=False)
+    for res in results:
+        res['pred_instances_3d'] = res['pred_instances_3d'][:0]
+        res['pred_instances'] = res['pred_instances'][:0]
+    metric = MonoDGPKittiMetric(ann_file=ann_file, metric='bbox')
+    metric.dataset_meta = dict(classes=CLASSES)
+    out = metric.compute_metrics(results)
+    assert out['pred_instances_3d/KITTI/Car_3D_AP40_moderate_strict'] == 0
 
 
 def test_a_shifted_detector_loses_3d_ap(demo_root):
