@@ -18,7 +18,9 @@ Reported per config:
   convolutions, linear layers and every matmul / bmm / einsum (so attention
   ``QK^T`` and ``AV``), batch / group / layer norm, upsampling, and
   ``grid_sampler`` as 4 per output element (the CPU fallback of mmcv's
-  deformable attention); ``aten::baddbmm`` (``nn.MultiheadAttention``'s
+  deformable attention, which MonoDGP's models are switched to while
+  counting: the counters cannot trace its faster sparse CPU sampler, which
+  computes the same values); ``aten::baddbmm`` (``nn.MultiheadAttention``'s
   masked ``QK^T``) is added as a bmm. Skipped ops (listed under
   ``macs_skipped_ops``, counted per call) include mmcv's compiled
   deformable conv (its MACs are missing: SMOKE/MonoFlex's DLA neck),
@@ -46,6 +48,7 @@ Usage::
         [--no-flops] [--json PATH] [--profile DIR]
 """
 import argparse
+import contextlib
 import gc
 import glob
 import json
@@ -105,6 +108,10 @@ def parse_args(argv=None):
                         help='write torch.profiler tables of one inference '
                         'and one training step to DIR')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--cfg-options', nargs='+', default=[],
+                        metavar='KEY=VALUE',
+                        help='override config settings of every config, '
+                        'as in tools/train.py')
     parser.add_argument('--in-process', action='store_true',
                         help='benchmark several configs in this process '
                         '(default: one subprocess each, so that one '
@@ -149,11 +156,15 @@ def _quiet_mmengine():
     MMLogger.get_current_instance().setLevel(logging.WARNING)
 
 
-def load_config(path):
-    """The config with pretrained weights off and its custom imports done."""
-    from mmengine.config import Config
+def load_config(path, options=()):
+    """The config with ``options`` (``KEY=VALUE`` strings) merged,
+    pretrained weights off and its custom imports done."""
+    from mmengine.config import Config, DictAction
     from mmengine.utils import import_modules_from_strings
     cfg = Config.fromfile(path)
+    for option in options:
+        key, value = option.split('=', 1)
+        cfg.merge_from_dict({key: DictAction._parse_iterable(value)})
     if cfg.get('custom_imports'):
         import_modules_from_strings(**cfg.custom_imports)
     _drop_pretrained(cfg.model)
@@ -524,8 +535,32 @@ def _baddbmm_macs(inputs, outputs):
     return batch * rows * inner * get_shape(inputs[2])[-1]
 
 
+@contextlib.contextmanager
+def grid_sample_sampling(model):
+    """Run deformable attention through mmcv's grid_sample fallback.
+
+    The tracer behind the MAC counters cannot see inside the sparse CPU
+    sampler (a custom autograd function); the fallback computes the same
+    values with ops they count, so MACs do not depend on the sampler.
+    """
+    modules = [m for m in model.modules() if hasattr(m, 'cpu_sampler')]
+    saved = [m.cpu_sampler for m in modules]
+    for module in modules:
+        module.cpu_sampler = 'grid_sample'
+    try:
+        yield
+    finally:
+        for module, sampler in zip(modules, saved):
+            module.cpu_sampler = sampler
+
+
 def count_macs(model, args):
     """MACs of one inference forward with mmengine and torch counters."""
+    with grid_sample_sampling(model):
+        return _count_macs(model, args)
+
+
+def _count_macs(model, args):
     from mmengine.analysis import FlopAnalyzer
     inputs, samples = make_batch(args.batch, args.shape, 0, args.device,
                                  args.seed)
@@ -624,7 +659,7 @@ def _write_profile(prof, sort, folder, name, tag):
 # -------------------------------------------------------------- reporting
 def benchmark_config(path, args):
     """Every measurement of one config, as a JSON-ready dict."""
-    cfg = load_config(path)
+    cfg = load_config(path, args.cfg_options)
     model = build_model(cfg, args.device, args.seed)
     total, trainable = count_params(model)
     result = dict(config=path, params_total=total, params_trainable=trainable)
@@ -673,6 +708,8 @@ def benchmark_subprocess(path, args):
                 argv += [f'--{name}', str(value)]
         argv += [f'--{name.replace("_", "-")}' for name in
                  ('no_train', 'no_flops') if getattr(args, name)]
+        if args.cfg_options:
+            argv += ['--cfg-options', *args.cfg_options]
         subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
         with open(out) as f:
             return json.load(f)['results'][path]
@@ -691,7 +728,8 @@ def environment(args):
         shape=list(args.shape),
         batch=args.batch,
         runs=args.runs,
-        warmup=args.warmup)
+        warmup=args.warmup,
+        cfg_options=list(args.cfg_options))
     if args.device == 'cuda':
         env['gpu'] = torch.cuda.get_device_name()
     return env

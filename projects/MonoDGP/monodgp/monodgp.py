@@ -25,14 +25,13 @@ import torch.nn.functional as F
 from mmdet.models.detectors import DeformableDETR
 from mmdet.models.detectors.base import BaseDetector
 from mmdet.models.detectors.base_detr import DetectionTransformer
-from mmdet.models.layers import (DeformableDetrTransformerEncoder,
-                                 SinePositionalEncoding)
+from mmdet.models.layers import SinePositionalEncoding
 from mmdet3d.registry import MODELS
 from mmdet3d.structures import Det3DDataSample
 from torch import Tensor, nn
 from torch.nn.init import normal_
 
-from .layers import (DepthGuidedDecoder3D, VisualDecoder2D,
+from .layers import (DepthGuidedDecoder3D, VisualDecoder2D, VisualEncoder,
                      group_self_attn_mask)
 
 __all__ = ['MonoDGP']
@@ -53,7 +52,8 @@ class MonoDGP(DetectionTransformer):
         region_seg_head (dict, optional): ``RegionSegmentationHead``; None
             disables region enhancement ("w/o region segment").
         depth_predictor (dict): ``DepthPredictor``.
-        encoder (dict): mmdet ``DeformableDetrTransformerEncoder``.
+        encoder (dict): ``VisualEncoder`` (mmdet's
+            ``DeformableDetrTransformerEncoder`` arguments).
         decoder (dict, optional): ``VisualDecoder2D`` (2D visual decoder);
             None disables the decoupled query (MonoDETR-style: the 3D
             decoder starts from the learned queries).
@@ -112,7 +112,7 @@ class MonoDGP(DetectionTransformer):
                 test_cfg=test_cfg))
         self.positional_encoding = SinePositionalEncoding(
             **positional_encoding)
-        self.encoder = DeformableDetrTransformerEncoder(**encoder)
+        self.encoder = VisualEncoder(**encoder)
         self.decoder = decoder and VisualDecoder2D(**decoder)
         self.decoder_3d = DepthGuidedDecoder3D(**decoder_3d)
         self._init_layers()

@@ -1,14 +1,17 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 from .box_aware_deformable_attention import (BoxAwareDeformableAttention,
                                              box6d_to_sampling_box)
+from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 from .monodgp_layers import (DepthGuidedDecoder3D, DepthGuidedDecoderLayer3D,
                              VisualDecoder2D, VisualDecoderLayer2D,
+                             VisualEncoder, VisualEncoderLayer,
                              group_self_attn_mask, refine_reference,
                              scale_by_valid_ratios)
 
 __all__ = [
     'BoxAwareDeformableAttention', 'box6d_to_sampling_box',
     'DepthGuidedDecoder3D', 'DepthGuidedDecoderLayer3D', 'VisualDecoder2D',
-    'VisualDecoderLayer2D', 'group_self_attn_mask', 'refine_reference',
-    'scale_by_valid_ratios'
+    'VisualDecoderLayer2D', 'VisualEncoder', 'VisualEncoderLayer',
+    'group_self_attn_mask', 'refine_reference',
+    'scale_by_valid_ratios', 'multi_scale_deformable_attn_sparse'
 ]

@@ -1,5 +1,5 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""MonoDGP's 2D visual decoder and 3D depth-guided decoder.
+"""MonoDGP's visual encoder, 2D visual decoder and 3D depth-guided decoder.
 
 Modified from mmdet 3.3.0
 ``mmdet/models/layers/transformer/deformable_detr_layers.py``. Both
@@ -14,6 +14,8 @@ from mmcv.cnn import build_norm_layer
 from mmcv.cnn.bricks.transformer import FFN, MultiheadAttention
 from mmdet.models.layers import (DeformableDetrTransformerDecoder,
                                  DeformableDetrTransformerDecoderLayer,
+                                 DeformableDetrTransformerEncoder,
+                                 DeformableDetrTransformerEncoderLayer,
                                  inverse_sigmoid)
 from mmengine.model import ModuleList
 from torch import Tensor, nn
@@ -21,7 +23,7 @@ from torch import Tensor, nn
 from .box_aware_deformable_attention import BoxAwareDeformableAttention
 
 __all__ = [
-    'VisualDecoderLayer2D', 'VisualDecoder2D', 'DepthGuidedDecoderLayer3D',
+    'VisualEncoderLayer', 'VisualEncoder', 'VisualDecoderLayer2D', 'VisualDecoder2D', 'DepthGuidedDecoderLayer3D',
     'DepthGuidedDecoder3D', 'refine_reference', 'scale_by_valid_ratios',
     'group_self_attn_mask'
 ]
@@ -246,3 +248,36 @@ class VisualDecoder2D(DeformableDetrTransformerDecoder):
 class DepthGuidedDecoder3D(VisualDecoder2D):
     """3D depth-guided decoder (no positional query in MonoDGP)."""
     layer_type = DepthGuidedDecoderLayer3D
+
+
+class VisualEncoderLayer(DeformableDetrTransformerEncoderLayer):
+    """mmdet's Deformable-DETR encoder layer whose self-attention is
+    :class:`BoxAwareDeformableAttention` (same parameters, faster CPU
+    sampling)."""
+
+    def _init_layers(self) -> None:
+        """Initialize self_attn, ffn and norms."""
+        self.self_attn = BoxAwareDeformableAttention(**self.self_attn_cfg)
+        self.embed_dims = self.self_attn.embed_dims
+        self.ffn = FFN(**self.ffn_cfg)
+        self.norms = ModuleList([
+            build_norm_layer(self.norm_cfg, self.embed_dims)[1]
+            for _ in range(2)
+        ])
+
+
+class VisualEncoder(DeformableDetrTransformerEncoder):
+    """Visual encoder: mmdet's ``DeformableDetrTransformerEncoder`` built
+    from :class:`VisualEncoderLayer`."""
+
+    def _init_layers(self) -> None:
+        """Initialize encoder layers."""
+        if self.num_cp > 0:
+            raise NotImplementedError(
+                'VisualEncoder does not support num_cp (fairscale '
+                'activation checkpointing)')
+        self.layers = ModuleList([
+            VisualEncoderLayer(**self.layer_cfg)
+            for _ in range(self.num_layers)
+        ])
+        self.embed_dims = self.layers[0].embed_dims

@@ -1,0 +1,109 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""The sparse CPU deformable-attention sampler against mmcv's fallback."""
+import pytest
+import torch
+from mmcv.ops import MultiScaleDeformableAttention
+from mmcv.ops.multi_scale_deform_attn import \
+    multi_scale_deformable_attn_pytorch
+
+from projects.MonoDGP.monodgp.layers import (BoxAwareDeformableAttention,
+                                             sparse_deformable_sampling)
+from projects.MonoDGP.monodgp.layers.sparse_deformable_sampling import \
+    multi_scale_deformable_attn_sparse
+
+SHAPES = torch.tensor([[6, 10], [3, 5], [2, 3]])
+
+
+def _inputs(dtype, bs=2, num_heads=3, head_dims=4, num_queries=7,
+            num_points=2, seed=0):
+    gen = torch.Generator().manual_seed(seed)
+    num_keys = int((SHAPES[:, 0] * SHAPES[:, 1]).sum())
+    num_levels = len(SHAPES)
+    value = torch.randn(bs, num_keys, num_heads, head_dims, generator=gen,
+                        dtype=dtype)
+    # locations partly outside [0, 1]: zero padding must match
+    locations = torch.rand(bs, num_queries, num_heads, num_levels,
+                           num_points, 2, generator=gen, dtype=dtype)
+    locations = locations * 1.4 - 0.2
+    weights = torch.rand(bs, num_queries, num_heads, num_levels, num_points,
+                         generator=gen, dtype=dtype)
+    return [t.requires_grad_() for t in (value, locations, weights)]
+
+
+def _outputs_and_grads(fn, inputs):
+    value, locations, weights = inputs
+    out = fn(value, SHAPES, locations, weights)
+    grad_out = torch.linspace(-1, 1, out.numel(), dtype=out.dtype).view_as(
+        out)
+    grads = torch.autograd.grad((out * grad_out).sum(), inputs)
+    return out, grads
+
+
+def test_matches_mmcv_fallback_in_float64():
+    inputs = _inputs(torch.float64)
+    ref, ref_grads = _outputs_and_grads(multi_scale_deformable_attn_pytorch,
+                                        inputs)
+    out, grads = _outputs_and_grads(multi_scale_deformable_attn_sparse,
+                                    inputs)
+    assert out.shape == ref.shape == (2, 7, 3 * 4)
+    torch.testing.assert_close(out, ref, rtol=0, atol=1e-12)
+    for name, grad, ref_grad in zip(('value', 'locations', 'weights'), grads,
+                                    ref_grads):
+        torch.testing.assert_close(
+            grad, ref_grad, rtol=0, atol=1e-10, msg=f'grad of {name}')
+
+
+def test_gradcheck():
+    inputs = _inputs(torch.float64, bs=1, num_queries=3)
+    assert torch.autograd.gradcheck(
+        lambda v, loc, w: multi_scale_deformable_attn_sparse(v, SHAPES, loc,
+                                                             w), inputs)
+
+
+def test_float32_and_float64_index_paths_agree(monkeypatch):
+    inputs = _inputs(torch.float32)
+    out32 = multi_scale_deformable_attn_sparse(inputs[0], SHAPES, *inputs[1:])
+    # force the float64 column ids used for very large batches
+    monkeypatch.setattr(sparse_deformable_sampling, '_FLOAT32_EXACT_INT', 1)
+    out64 = multi_scale_deformable_attn_sparse(inputs[0], SHAPES, *inputs[1:])
+    torch.testing.assert_close(out32, out64)
+    ref = multi_scale_deformable_attn_pytorch(inputs[0], SHAPES, *inputs[1:])
+    torch.testing.assert_close(out32, ref, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize('ref_dims', [2, 4, 6])
+@pytest.mark.parametrize('batch_first', [True, False])
+def test_attention_module_same_with_either_sampler(ref_dims, batch_first):
+    torch.manual_seed(0)
+    attn = BoxAwareDeformableAttention(
+        embed_dims=16, num_heads=2, num_levels=3, num_points=2,
+        batch_first=batch_first, dropout=0.0).eval()
+    with torch.no_grad():  # non-trivial offsets
+        attn.sampling_offsets.weight.normal_(0, 0.5)
+    num_keys = int((SHAPES[:, 0] * SHAPES[:, 1]).sum())
+    query = torch.randn(2, 5, 16)
+    value = torch.randn(2, num_keys, 16)
+    if not batch_first:
+        query, value = query.transpose(0, 1), value.transpose(0, 1)
+    reference = torch.rand(2, 5, 3, ref_dims) * 0.5 + 0.25
+    kwargs = dict(
+        query=query, value=value, reference_points=reference,
+        spatial_shapes=SHAPES,
+        level_start_index=torch.tensor([0, 60, 75]))
+    out_sparse = attn(**kwargs)
+    attn.cpu_sampler = 'grid_sample'
+    out_grid = attn(**kwargs)
+    assert out_sparse.shape == query.shape
+    torch.testing.assert_close(out_sparse, out_grid, rtol=1e-5, atol=1e-5)
+    if ref_dims in (2, 4):  # mmcv's own module on mmcv's references
+        mmcv_attn = MultiScaleDeformableAttention(
+            embed_dims=16, num_heads=2, num_levels=3, num_points=2,
+            batch_first=batch_first, dropout=0.0).eval()
+        mmcv_attn.load_state_dict(attn.state_dict())
+        torch.testing.assert_close(out_grid, mmcv_attn(**kwargs))
+
+
+def test_unknown_sampler_is_an_error():
+    with pytest.raises(ValueError, match='cpu_sampler'):
+        BoxAwareDeformableAttention(embed_dims=16, num_heads=2,
+                                    cpu_sampler='cuda')
