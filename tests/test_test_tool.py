@@ -1,6 +1,6 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""tools/test.py --format-only writes one KITTI txt per test frame, named
-by the frame ids of the infos."""
+"""tools/test.py: --format-only writes one KITTI txt per test frame, named
+by the frame ids of the infos; --show-dir writes one picture per frame."""
 import importlib.util
 import os.path as osp
 
@@ -30,16 +30,22 @@ def load_tool(name):
     return module
 
 
-def test_format_only_writes_every_test_frame(tmp_path):
+def demo_root_and_checkpoint(tmp_path, num_val, num_test):
+    """A tiny demo set and a randomly initialised checkpoint."""
     root = tmp_path / 'demo'
-    create_synthetic_kitti(str(root), num_train=1, num_val=1,
-                           num_test=NUM_TEST, workers=1)
+    create_synthetic_kitti(str(root), num_train=1, num_val=num_val,
+                           num_test=num_test, workers=1)
     create_kitti_mono_infos(str(root), str(root), workers=1)
     set_scope()
     cfg = Config.fromfile(CONFIG)
     cfg.model.backbone.update(depth=18, init_cfg=None)
     ckpt = str(tmp_path / 'random.pth')
     torch.save({'state_dict': MODELS.build(cfg.model).state_dict()}, ckpt)
+    return root, ckpt
+
+
+def test_format_only_writes_every_test_frame(tmp_path):
+    root, ckpt = demo_root_and_checkpoint(tmp_path, 1, NUM_TEST)
     out = tmp_path / 'submission'
     load_tool('test').main([
         CONFIG, ckpt, '--work-dir', str(tmp_path / 'work'), '--format-only',
@@ -53,3 +59,19 @@ def test_format_only_writes_every_test_frame(tmp_path):
     ])
     files = sorted(p.name for p in (out / 'pred_instances_3d').iterdir())
     assert files == [f'{i:06d}.txt' for i in range(NUM_TEST)]
+
+
+def test_show_dir_writes_a_picture_per_frame_and_evaluates(tmp_path):
+    root, ckpt = demo_root_and_checkpoint(tmp_path, 2, 0)
+    show_dir = tmp_path / 'pictures'
+    metrics = load_tool('test').main([
+        CONFIG, ckpt, '--work-dir', str(tmp_path / 'work'), '--show-dir',
+        str(show_dir), '--score-thr', '0.0', '--cfg-options', *SMALL,
+        f'test_dataloader.dataset.data_root={root}/',
+        'test_dataloader.num_workers=0',
+        'test_dataloader.persistent_workers=False',
+        f'test_evaluator.ann_file={root}/kitti_infos_val.pkl'
+    ])
+    pictures = sorted(p.name for p in show_dir.rglob('*.png'))
+    assert pictures == ['000001.png', '000002.png'], pictures
+    assert any(key.endswith('Car_3D_AP40_moderate_strict') for key in metrics)

@@ -86,8 +86,7 @@ def main(argv=None):
     args = parse_args(argv)
     cfg = build_cfg(args)
     runner = build_runner(cfg)
-    runner.test()
-    return runner
+    return runner.test()
 
 
 if __name__ == '__main__':

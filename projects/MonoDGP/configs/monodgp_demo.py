@@ -7,7 +7,9 @@
 _base_ = ['./monodgp_kitti.py']
 
 data_root = 'data/demo_kitti/'
-input_size = (640, 192)  # official: (1280, 384)
+input_size = (384, 128)  # official: (1280, 384)
+num_groups = 3  # official: 11 (550 queries make the decoder's self-attention
+# 13x dearer on CPU)
 class_names = ['Pedestrian', 'Cyclist', 'Car']
 load_pipeline = [
     dict(type='MonoDGPLoadImageFromFile'),
@@ -45,18 +47,54 @@ test_pipeline = [
     dict(type='PackMonoDGPInputs', keys=['img']),
 ]
 
+# Demo-sized network: every MonoDGP component, narrower and shallower.
+embed_dims = 128  # official: 256
+num_layers = 2  # official: 3 (encoder, 2D decoder, 3D decoder)
+ffn_cfg = dict(embed_dims=embed_dims, feedforward_channels=256, ffn_drop=0.1)
+attn_cfg = dict(embed_dims=embed_dims, num_heads=8, dropout=0.1)
+deform_cfg = dict(embed_dims=embed_dims, num_levels=4, num_points=4)
 model = dict(
-    num_groups=3,  # official: 11
-    backbone=dict(depth=18, init_cfg=None),  # official: ImageNet ResNet-50
+    num_groups=num_groups,  # official: 11
+    # official: ImageNet ResNet-50 with frozen stem, layer1 and BN; here a
+    # half-width ResNet-18 trained from scratch (no pretrained download in
+    # the demo), so nothing is frozen and BN learns
+    backbone=dict(
+        depth=18,
+        base_channels=32,
+        frozen_stages=-1,
+        norm_cfg=dict(type='BN', requires_grad=True),
+        norm_eval=False,
+        init_cfg=None),
+    neck=dict(out_channels=embed_dims),
+    region_seg_head=dict(embed_dims=embed_dims),
+    depth_predictor=dict(
+        embed_dims=embed_dims,
+        encoder=dict(
+            layer_cfg=dict(self_attn_cfg=attn_cfg, ffn_cfg=ffn_cfg))),
+    positional_encoding=dict(num_feats=embed_dims // 2),
+    encoder=dict(
+        num_layers=num_layers,
+        layer_cfg=dict(self_attn_cfg=deform_cfg, ffn_cfg=ffn_cfg)),
+    decoder=dict(
+        num_layers=num_layers,
+        layer_cfg=dict(
+            self_attn_cfg=attn_cfg, cross_attn_cfg=deform_cfg,
+            ffn_cfg=ffn_cfg)),
+    decoder_3d=dict(
+        num_layers=num_layers,
+        layer_cfg=dict(
+            depth_cross_attn_cfg=attn_cfg, self_attn_cfg=attn_cfg,
+            cross_attn_cfg=deform_cfg, ffn_cfg=ffn_cfg)),
+    bbox_head=dict(embed_dims=embed_dims, num_layers=num_layers),
 )
 
 train_dataloader = dict(
-    batch_size=4,  # official: 8
+    batch_size=8,  # official: 8
     num_workers=1,
     persistent_workers=True,
     dataset=dict(data_root=data_root, pipeline=train_pipeline))
 val_dataloader = dict(
-    batch_size=4,
+    batch_size=8,
     num_workers=1,
     persistent_workers=True,
     dataset=dict(data_root=data_root, pipeline=test_pipeline))
@@ -64,11 +102,13 @@ test_dataloader = val_dataloader
 val_evaluator = dict(ann_file=data_root + 'kitti_infos_val.pkl')
 test_evaluator = val_evaluator
 
-max_epochs = 12  # official: 250
+max_epochs = 16  # official: 250
 train_cfg = dict(max_epochs=max_epochs, val_interval=max_epochs)
-optim_wrapper = dict(optimizer=dict(lr=4e-4))  # official: 2e-4 at batch 8
+optim_wrapper = dict(optimizer=dict(lr=1e-3))  # official: 2e-4
 param_scheduler = [
+    dict(type='LinearLR', start_factor=0.1, by_epoch=False, begin=0,
+         end=50),
     dict(type='MultiStepLR', by_epoch=True, begin=0, end=max_epochs,
-         milestones=[10], gamma=0.5)
+         milestones=[13], gamma=0.2)
 ]
 default_hooks = dict(logger=dict(interval=10))
