@@ -134,3 +134,16 @@ def test_several_configs_run_in_subprocesses(tmp_path):
         assert result['latency_median_s'] > 0
         assert result['peak_mem_mb'] > 0
     assert 'note' in results[PEERS[2]]  # MonoFlex: what it leaves out
+
+
+def test_failing_config_is_reported_and_the_run_goes_on(tmp_path):
+    bad = [tmp_path / 'bad1.py', tmp_path / 'bad2.py']
+    for path in bad:
+        path.write_text("model = dict(type='NoSuchDetector')\n")
+    out = tmp_path / 'bench.json'
+    benchmark.main([*map(str, bad), *TINY, '--no-train', '--no-flops',
+                    '--json', str(out)])
+    data = json.loads(out.read_text())['results']
+    assert set(data) == set(map(str, bad))
+    assert all('exit status' in r['error'] for r in data.values())
+    assert 'failed: exit status' in benchmark.markdown_table(data.values())

@@ -67,11 +67,15 @@ def test_show_dir_writes_a_picture_per_frame_and_evaluates(tmp_path):
     metrics = load_tool('test').main([
         CONFIG, ckpt, '--work-dir', str(tmp_path / 'work'), '--show-dir',
         str(show_dir), '--score-thr', '0.0', '--cfg-options', *SMALL,
+        # random weights: keep every query so that each frame has boxes
+        # (mmdet3d's visualizer writes no file for a frame without any)
+        'model.test_cfg.score_thr=0.0',
         f'test_dataloader.dataset.data_root={root}/',
         'test_dataloader.num_workers=0',
         'test_dataloader.persistent_workers=False',
         f'test_evaluator.ann_file={root}/kitti_infos_val.pkl'
     ])
     pictures = sorted(p.name for p in show_dir.rglob('*.png'))
-    assert pictures == ['000001.png', '000002.png'], pictures
+    assert pictures == ['000001.png', '000001_2d.png', '000002.png',
+                        '000002_2d.png'], pictures
     assert any(key.endswith('Car_3D_AP40_moderate_strict') for key in metrics)

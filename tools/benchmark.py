@@ -57,6 +57,7 @@ import os
 import os.path as osp
 import platform
 import statistics
+import subprocess
 import sys
 import threading
 import time
@@ -566,9 +567,21 @@ def _count_macs(model, args):
                                  args.seed)
     model.eval()
     wrapper = TensorForward(model, samples)
+    macs_torch = count_macs_torch(wrapper, inputs['imgs'])
+    try:
+        return _mmengine_macs(FlopAnalyzer(wrapper, (inputs['imgs'], )),
+                              macs_torch)
+    except Exception as err:  # noqa: BLE001 - a trace failure, say which
+        # e.g. mmdet3d's MonoFlex head builds numpy arrays from traced
+        # shapes; torch's counter needs no trace
+        return dict(macs_g=None, flops_g=None, macs_g_torch=macs_torch,
+                    macs_error=f'{type(err).__name__}: {err}')
+
+
+def _mmengine_macs(analyzer, macs_torch):
+    """Totals of an mmengine ``FlopAnalyzer`` (run here)."""
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter('ignore')
-        analyzer = FlopAnalyzer(wrapper, (inputs['imgs'], ))
         # nn.MultiheadAttention's QK^T when it has a mask
         analyzer.set_op_handle('aten::baddbmm', _baddbmm_macs)
         analyzer.unsupported_ops_warnings(False)
@@ -585,7 +598,7 @@ def _count_macs(model, args):
     return dict(
         macs_g=total / 1e9,
         flops_g=2 * total / 1e9,
-        macs_g_torch=count_macs_torch(wrapper, inputs['imgs']),
+        macs_g_torch=macs_torch,
         macs_g_by_operator={k: v / 1e9 for k, v in sorted(by_op.items())},
         macs_g_by_module={k: v / 1e9 for k, v in by_module.items()},
         macs_skipped_ops=skipped)
@@ -691,7 +704,6 @@ def benchmark_config(path, args):
 
 def benchmark_subprocess(path, args):
     """``benchmark_config`` of ``path`` in a fresh Python process."""
-    import subprocess
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
         out = osp.join(tmp, 'result.json')
@@ -739,6 +751,13 @@ def _fmt(value, spec):
     return '-' if value is None else format(value, spec)
 
 
+def _macs_cell(result):
+    """mmengine's MACs, or torch's counter where mmengine could not trace."""
+    if result.get('macs_g') is None and result.get('macs_g_torch'):
+        return f"{result['macs_g_torch']:.2f} (torch counter)"
+    return _fmt(result.get('macs_g'), '.2f')
+
+
 def markdown_table(results):
     """One row per config."""
     rows = [
@@ -747,6 +766,10 @@ def markdown_table(results):
         '|---|---|---|---|---|---|---|'
     ]
     for r in results:
+        if 'error' in r:
+            rows.append(f"| {osp.basename(r['config'])} | failed: "
+                        f"{r['error']} | | | | | |")
+            continue
         steps = ', '.join(
             f'bs{b}: ' + (_fmt(s.get('median_s'), '.2f')
                           if 'median_s' in s else 'skipped')
@@ -754,7 +777,7 @@ def markdown_table(results):
         rows.append(
             f"| {osp.basename(r['config'])} | {r['params_total'] / 1e6:.3f} "
             f"| {r['params_trainable'] / 1e6:.3f} "
-            f"| {_fmt(r.get('macs_g'), '.2f')} "
+            f"| {_macs_cell(r)} "
             f"| {r['latency_median_s']:.3f} / {r['latency_min_s']:.3f} / "
             f"{r['latency_max_s']:.3f} | {steps} "
             f"| {_fmt(r['peak_mem_mb'], '.0f')} |")
@@ -772,8 +795,14 @@ def main(argv=None):
         print(f'benchmarking {path}', file=sys.stderr, flush=True)
         if len(configs) == 1 or args.in_process:
             results[path] = benchmark_config(path, args)
-        else:
+            continue
+        try:
             results[path] = benchmark_subprocess(path, args)
+        except subprocess.CalledProcessError as err:  # keep the others
+            results[path] = dict(
+                config=path,
+                error=f'exit status {err.returncode} (traceback above; '
+                'run this config alone to reproduce)')
     env = environment(args)
     print(markdown_table(list(results.values())))
     print('\n' + ', '.join(f'{k}={v}' for k, v in env.items()))
@@ -786,4 +815,4 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(any('error' in r for r in main().values()))
