@@ -69,6 +69,7 @@ def tool():
 def workdir(tmp_path_factory):
     """Checkpoint of a random model, a street-like image and its calib."""
     root = tmp_path_factory.mktemp('infer')
+    torch.manual_seed(0)  # one fixed random model (see the issue 5 note)
     model = init_model(CONFIG, None, cfg_options=SMALL)
     torch.save({'state_dict': model.state_dict()}, root / 'r18.pth')
     img = np.zeros((*IMG_SHAPE, 3), np.uint8)

@@ -16,6 +16,7 @@ import sys
 
 sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
 
+from mmdet3d.engine.hooks import Det3DVisualizationHook  # noqa: E402
 from mmengine.config import Config, DictAction  # noqa: E402
 from mmengine.runner import Runner  # noqa: E402
 
@@ -63,8 +64,10 @@ def build_cfg(args) -> Config:
         cfg[loader].dataset.data_root = root
     for evaluator in ('val_evaluator', 'test_evaluator'):
         cfg[evaluator].ann_file = root + 'kitti_infos_val.pkl'
+    # drawn only in the final test (see main): mmdet3d 1.4's hook crashes
+    # in validation on a frame without predictions (add_image(None))
     cfg.default_hooks.visualization = dict(
-        type='Det3DVisualizationHook', draw=True, vis_task='mono_det',
+        type='Det3DVisualizationHook', draw=False, vis_task='mono_det',
         interval=args.vis_interval, score_thr=0.2, test_out_dir='demo_vis')
     if args.cfg_options:
         cfg.merge_from_dict(args.cfg_options)
@@ -85,6 +88,9 @@ def main(argv=None) -> dict:
     ensure_demo_data(args.data_root)
     runner = Runner.from_cfg(build_cfg(args))
     runner.train()
+    for hook in runner.hooks:
+        if isinstance(hook, Det3DVisualizationHook):
+            hook.draw = True
     metrics = runner.test()
     print(format_table(metrics))
     return metrics
