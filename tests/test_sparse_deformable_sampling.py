@@ -103,6 +103,20 @@ def test_attention_module_same_with_either_sampler(ref_dims, batch_first):
         torch.testing.assert_close(out_grid, mmcv_attn(**kwargs))
 
 
+def test_non_finite_locations_propagate_like_mmcv():
+    value, locations, weights = (t.detach() for t in _inputs(torch.float32))
+    locations[0, 1, 0, 0, 0, 0] = float('nan')
+    locations[1, 2, 1, 1, 0, 1] = float('inf')
+    ref = multi_scale_deformable_attn_pytorch(value, SHAPES, locations,
+                                              weights)
+    out = multi_scale_deformable_attn_sparse(value, SHAPES, locations,
+                                             weights)
+    assert torch.equal(torch.isnan(out), torch.isnan(ref))
+    finite = ~torch.isnan(ref)
+    torch.testing.assert_close(out[finite], ref[finite], rtol=1e-5,
+                               atol=1e-5)
+
+
 def test_unknown_sampler_is_an_error():
     with pytest.raises(ValueError, match='cpu_sampler'):
         BoxAwareDeformableAttention(embed_dims=16, num_heads=2,

@@ -48,6 +48,9 @@ def _bilinear_axis(coord: Tensor,
     last = size - 1
     w0 = (1 - frac) * ((lower >= 0) & (lower <= last))
     w1 = frac * ((lower >= -1) & (lower < last))
+    # a NaN coordinate keeps its NaN weight (as grid_sample's output) but
+    # must not become an out-of-range index
+    lower = lower.nan_to_num(0.0)
     i0 = lower.clamp_min(0).minimum(last)
     i1 = (lower + 1).clamp_min(0).minimum(last)
     return (w0, w1), (i0, i1)
