@@ -1,6 +1,8 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Shared helpers of the model tests: configs and tiny synthetic batches."""
+import importlib.util
 import math
+import os.path as osp
 
 import torch
 from mmdet3d.structures import CameraInstance3DBoxes, Det3DDataSample
@@ -14,6 +16,16 @@ import projects.MonoDGP.monodgp  # noqa: F401
 P2 = [[721.5377, 0.0, 609.5593, 44.85728], [0.0, 721.5377, 172.854, 0.2163791],
       [0.0, 0.0, 1.0, 0.002745884], [0.0, 0.0, 0.0, 1.0]]
 ORI_SHAPE = (375, 1242)
+REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
+
+
+def load_tool(name):
+    """``tools/<name>.py`` as a module."""
+    spec = importlib.util.spec_from_file_location(
+        f'monodgp_tool_{name}', osp.join(REPO, 'tools', f'{name}.py'))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def set_scope():

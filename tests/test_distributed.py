@@ -19,7 +19,6 @@ The run also checks that ``find_unused_parameters=False`` (mmengine's
 default) works: with an unused parameter the DDP reducer raises in the
 second iteration.
 """
-import importlib.util
 import os
 import os.path as osp
 import socket
@@ -155,18 +154,11 @@ def test_ddp_matches_single_process(tmp_path):
                 rank['state'][key], value, rtol=1e-3, atol=1e-5, msg=key)
 
 
-def _load_tool(name):
-    spec = importlib.util.spec_from_file_location(
-        f'_tool_{name}', osp.join(ROOT, 'tools', f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.parametrize('impl', ['torch', 'mmcv'])
 def test_sync_bn_option_sets_cfg(impl):
     # Runner.wrap_model converts BN with cfg.sync_bn when distributed
-    train = _load_tool('train')
+    from model_utils import load_tool
+    train = load_tool('train')
     cfg = train.build_cfg(train.parse_args([CONFIG, '--sync-bn', impl]))
     assert cfg.sync_bn == impl
     cfg = train.build_cfg(train.parse_args([CONFIG]))

@@ -2,6 +2,7 @@
 """GeometryErrorCoder: formulas written from the spec, round trips."""
 import math
 
+import numpy as np
 import pytest
 import torch
 from mmdet3d.registry import TASK_UTILS
@@ -110,3 +111,51 @@ def test_box6d_round_trip_and_decode_location():
     expected = torch.tensor([x, y, 20., 3.9, 1.5, 1.6, ry])
     assert torch.allclose(out['bboxes_3d'][0], expected, atol=1e-4)
     assert out['alpha'][0].item() == pytest.approx(math.pi / 2)
+
+
+@pytest.mark.parametrize('input_size', [(384, 128), (1280, 384), (640, 320)])
+def test_inverse_affine_mapping_undoes_the_test_affine(input_size):
+    """A 3D box projected with the original camera, mapped to the input by
+    the test-time affine: decoding gives back its original pixels and its
+    depth from f * H / h exactly, for any input aspect ratio."""
+    from projects.MonoDGP.monodgp.datasets.transforms.affine_resize import (
+        affine_matrix, apply_affine)
+    coder = build(original_mapping='inverse_affine')
+    ori_shape, (input_w, input_h) = (375, 1242), input_size
+    mat = affine_matrix(np.array([621., 187.5]), 1242., input_size)
+    fu = P2[0][0]
+    depth, height_3d = 25., 1.5
+    box_px = np.array([[560., 180., 620., 180. + fu * height_3d / depth]])
+    centre_px = np.array([[590., 200.]])
+    box_in = apply_affine(box_px.reshape(-1, 2, 2), mat).reshape(-1, 4)
+    centre_in = apply_affine(centre_px, mat)
+    box6d = coder.encode_box6d(torch.tensor(centre_in), torch.tensor(box_in),
+                               (input_h, input_w))
+    scale, _ = coder.original_frame(ori_shape, (input_h, input_w))
+    geo = coder.decode_depth(box6d[None], torch.tensor([[[height_3d, 1.6,
+                                                          3.9]]]),
+                             torch.zeros(1, 1, 2), torch.tensor([fu]),
+                             torch.tensor([scale[1]]))
+    assert geo[0, 0, 0].item() == pytest.approx(depth, rel=1e-5)
+    out = coder.decode(box6d, torch.tensor([[1.5, 1.6, 3.9]]),
+                       torch.tensor([depth]), torch.zeros(1, 24),
+                       torch.tensor(P2), ori_shape, (input_h, input_w))
+    assert np.allclose(out['bboxes'].numpy(), box_px, atol=1e-3)
+    # the official mapping is off by the aspect mismatch (9 % at 384x128)
+    official = build().decode(box6d, torch.tensor([[1.5, 1.6, 3.9]]),
+                              torch.tensor([depth]), torch.zeros(1, 24),
+                              torch.tensor(P2), ori_shape)['bboxes']
+    ratio = (input_h / input_w) / (375 / 1242)
+    heights = official[0, 3] - official[0, 1]
+    assert heights.item() == pytest.approx(
+        (box_px[0, 3] - box_px[0, 1]) / ratio, rel=1e-4)
+
+
+def test_inverse_affine_needs_input_shape():
+    coder = build(original_mapping='inverse_affine')
+    with pytest.raises(ValueError, match='input shape'):
+        coder.decode(torch.full((1, 6), 0.1), torch.ones(1, 3),
+                     torch.ones(1), torch.zeros(1, 24), torch.tensor(P2),
+                     (375, 1242))
+    with pytest.raises(ValueError, match='original_mapping'):
+        build(original_mapping='nope')

@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Slow: tools/overfit.py trains and evaluates on repeated demo frames."""
-import importlib.util
-import os.path as osp
+"""Slow: tools/overfit.py trains and evaluates on repeated demo frames
+(and, with MONODGP_KITTI_ROOT set, reaches 100 AP on KITTI frame 000007)."""
+import os
 
 import pytest
 from mmengine.fileio import load
@@ -10,16 +10,7 @@ from projects.MonoDGP.monodgp.converters.kitti_mono import \
     create_kitti_mono_infos
 from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
     create_synthetic_kitti
-
-REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
-
-
-def load_tool(name):
-    spec = importlib.util.spec_from_file_location(
-        name, osp.join(REPO, 'tools', f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from model_utils import load_tool
 
 
 @pytest.mark.slow
@@ -38,3 +29,19 @@ def test_overfit_tool_on_demo_frames(tmp_path):
     assert [int(i['sample_idx']) for i in infos] == [0, 0, 0, 1, 1, 1]
     key = 'Kitti metric/pred_instances_3d/KITTI/Car_3D_AP40_easy_strict'
     assert 0 <= metrics[key] <= 100
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get('MONODGP_KITTI_ROOT'),
+                    reason='MONODGP_KITTI_ROOT (a converted KITTI folder '
+                    'with training frame 000007) not set')
+def test_overfit_reaches_100_on_kitti_frame_7(tmp_path):
+    """The README's overfit check (about 13 minutes on 2 CPU cores)."""
+    metrics = load_tool('overfit').main([
+        '--data-root', os.environ['MONODGP_KITTI_ROOT'], '--frames', '7',
+        '--work-dir', str(tmp_path)
+    ])
+    for difficulty in ('easy', 'moderate', 'hard'):
+        key = ('Kitti metric/pred_instances_3d/KITTI/Car_3D_AP40_'
+               f'{difficulty}_strict')
+        assert metrics[key] == pytest.approx(100.0), key

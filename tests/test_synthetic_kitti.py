@@ -267,6 +267,42 @@ def test_culled_objects_not_emitted():
     assert [label.location for label in labels] == [(2.0, 1.65, 20.0)]
 
 
+def test_border_sliver_not_emitted():
+    """A car of which only about 1 px column is inside the right border
+    is culled (its 2D box would depend on the clip convention); one 10 px
+    inside is kept."""
+    calib = sk.default_calib()
+    fu, cu = KITTI_P2[0, 0], KITTI_P2[0, 2]
+
+    def car_with_left_edge_at(u_left):
+        # ry = pi / 2: the width spans x; right of the camera the far
+        # face (z + l / 2) projects leftmost
+        z_far = 20.0 + 3.88 / 2
+        x_left = (u_left - cu) * z_far / fu - KITTI_P2[0, 3] / fu
+        return _car(x_left + 1.63 / 2, 20.0, ry=math.pi / 2)
+
+    _, labels = sk.render_frame(
+        [car_with_left_edge_at(sk.IMAGE_WIDTH - 2.0)], calib,
+        np.random.default_rng(0))
+    assert labels == []
+    _, labels = sk.render_frame(
+        [car_with_left_edge_at(sk.IMAGE_WIDTH - 11.0)], calib,
+        np.random.default_rng(0))
+    assert len(labels) == 1
+
+
+def test_vehicle_yaws_mostly_along_the_road():
+    rng = np.random.default_rng(0)
+
+    def along(name):
+        yaws = np.array([sk._sample_yaw(rng, name) for _ in range(2000)])
+        return np.mean(np.abs(np.abs(yaws) - math.pi / 2) < 0.45)
+
+    # 75 % along the road plus the uniform draws that land there (~7 %)
+    assert 0.78 < along('Car') < 0.86
+    assert 0.24 < along('Pedestrian') < 0.34  # uniform: 0.9 / pi
+
+
 def test_pixels_drawn_inside_label_box():
     calib = sk.default_calib()
     grey = np.full((HEIGHT, WIDTH, 3), 128, dtype=np.float32)

@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Overfit MonoDGP on a few frames and evaluate on the same frames.
 
-    python tools/overfit.py --data-root DIR [--frames ID ...] [--iters 300]
+    python tools/overfit.py --data-root DIR [--frames ID ...] [--iters 1000]
         [--repeat 41] [--config CFG] [--work-dir DIR] [--pretrained]
         [--cfg-options k=v ...]
 
@@ -11,6 +11,12 @@ Car 3D AP40 = 100 at IoU 0.7 on those frames. KITTI AP samples 40 recall
 points, so with fewer than 41 ground-truth objects even perfect
 predictions score below 100: ``--repeat K`` evaluates K copies of each
 frame as separate samples (and trains on them).
+
+The default network is the CPU-sized ``monodgp_demo.py`` (384x128 input);
+``--config projects/MonoDGP/configs/monodgp_kitti.py --pretrained`` checks
+the full model (about 20x slower per step on CPU). The defaults (1000
+iterations, batch 2, AdamW 1e-3, x0.1 for the last fifth) reached 100 on
+KITTI frame 000007 in 13-17 minutes on 2 CPU cores (see the README).
 """
 import argparse
 import copy
@@ -24,7 +30,7 @@ from mmengine.config import Config, DictAction  # noqa: E402
 from mmengine.fileio import dump, load  # noqa: E402
 from mmengine.runner import Runner  # noqa: E402
 
-DEFAULT_CONFIG = 'projects/MonoDGP/configs/monodgp_kitti.py'
+DEFAULT_CONFIG = 'projects/MonoDGP/configs/monodgp_demo.py'
 #: Train-time transforms removed for overfitting (random augmentation).
 AUGMENTATIONS = ('MonoDGPPhotoMetricDistortion', 'MonoDGPRandomFlip3D',
                  'Mixup3D')
@@ -38,12 +44,12 @@ def parse_args(argv=None):
     parser.add_argument('--frames', nargs='+', type=int, default=None,
                         help='KITTI frame ids (default: the first frame '
                         'with a Car)')
-    parser.add_argument('--iters', type=int, default=300)
+    parser.add_argument('--iters', type=int, default=1000)
     parser.add_argument('--repeat', type=int, default=41)
     parser.add_argument('--config', default=DEFAULT_CONFIG)
     parser.add_argument('--work-dir', default='work_dirs/overfit')
     parser.add_argument('--batch-size', type=int, default=2)
-    parser.add_argument('--lr', type=float, default=2e-4)
+    parser.add_argument('--lr', type=float, default=1e-3)
     parser.add_argument('--input-size', nargs=2, type=int, default=None,
                         metavar=('W', 'H'),
                         help='network input (default: the config\'s)')
@@ -103,7 +109,12 @@ def build_cfg(args, ann_file: str) -> Config:
                          val_interval=args.iters)
     cfg.log_processor = dict(type='LogProcessor', window_size=10,
                              by_epoch=False)
-    cfg.param_scheduler = []
+    # constant lr, then x0.1 for the last fifth: the fine regression
+    # (depth to a few per cent) needs the small steps
+    cfg.param_scheduler = [
+        dict(type='MultiStepLR', by_epoch=False, begin=0, end=args.iters,
+             milestones=[int(args.iters * 0.8)], gamma=0.1)
+    ]
     cfg.optim_wrapper.optimizer.lr = args.lr
     cfg.default_hooks.checkpoint = dict(type='CheckpointHook',
                                         interval=args.iters)

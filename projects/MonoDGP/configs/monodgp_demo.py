@@ -1,9 +1,10 @@
 # MonoDGP on the bundled synthetic demo data (tools/create_demo_data.py),
 # sized to train on 2 CPU cores in about 15 minutes: the same components as
-# monodgp_kitti.py, with a half-resolution input (640x192 instead of
-# 1280x384: about 4x fewer pixels), a ResNet-18 trained from scratch (no
-# pretrained download in the demo), fewer query groups and a short
-# schedule. Numbers from this config are for the synthetic demo set only.
+# monodgp_kitti.py, with a 384x128 input (1280x384 official: 10x fewer
+# pixels), a half-width ResNet-18 trained from scratch (no pretrained
+# download in the demo), narrower and shallower transformers, fewer query
+# groups, no Mixup3D / random crop and a short schedule. Numbers from this
+# config are for the synthetic demo set only.
 _base_ = ['./monodgp_kitti.py']
 
 data_root = 'data/demo_kitti/'
@@ -25,12 +26,13 @@ train_pipeline = [
     *load_pipeline,
     dict(type='MonoDGPPhotoMetricDistortion'),
     dict(type='MonoDGPRandomFlip3D', flip_ratio_bev_horizontal=0.5),
-    dict(type='Mixup3D', prob=0.5, max_objs=50, pre_transform=load_pipeline),
+    # official: Mixup3D (prob 0.5) here; left out, as the random crop
+    # below: 16 epochs are too short for augmentation to pay off
     dict(type='MonoDGPAlphaTarget'),
     # the demo trains all three classes (official: Cars only)
     dict(type='MonoDGPLabelFilter', min_depth=2.0, max_depth=65.0),
-    dict(type='MonoDGPAffineResize', input_size=input_size, random_crop=0.5,
-         scale=0.05, shift=0.05),
+    dict(type='MonoDGPAffineResize', input_size=input_size,
+         random_crop=0.0),  # official: 0.5
     dict(type='MonoDGPRegionMask'),
     dict(type='MonoDGPCenterFilter', max_objs=50),
     dict(
@@ -50,9 +52,14 @@ test_pipeline = [
 # Demo-sized network: every MonoDGP component, narrower and shallower.
 embed_dims = 128  # official: 256
 num_layers = 2  # official: 3 (encoder, 2D decoder, 3D decoder)
-ffn_cfg = dict(embed_dims=embed_dims, feedforward_channels=256, ffn_drop=0.1)
-attn_cfg = dict(embed_dims=embed_dims, num_heads=8, dropout=0.1)
-deform_cfg = dict(embed_dims=embed_dims, num_levels=4, num_points=4)
+# official dropout 0.1 everywhere; none here: the short schedule underfits
+# and the Bernoulli masks were 9 % of a training step on CPU
+ffn_cfg = dict(embed_dims=embed_dims, feedforward_channels=256, ffn_drop=0.0)
+attn_cfg = dict(embed_dims=embed_dims, num_heads=8, dropout=0.0)
+# official: 4 sampling points; 2 make a CPU step 20 % faster (the sparse
+# sampler's backward is its largest cost), 16 epochs then take ~15 minutes
+deform_cfg = dict(
+    embed_dims=embed_dims, num_levels=4, num_points=2, dropout=0.0)
 model = dict(
     num_groups=num_groups,  # official: 11
     # official: ImageNet ResNet-50 with frozen stem, layer1 and BN; here a
@@ -85,11 +92,17 @@ model = dict(
         layer_cfg=dict(
             depth_cross_attn_cfg=attn_cfg, self_attn_cfg=attn_cfg,
             cross_attn_cfg=deform_cfg, ffn_cfg=ffn_cfg)),
-    bbox_head=dict(embed_dims=embed_dims, num_layers=num_layers),
+    bbox_head=dict(
+        embed_dims=embed_dims,
+        num_layers=num_layers,
+        # official: 'image_size', exact only for the official input aspect;
+        # at 384x128 it would shrink 2D heights by 9 % and add 10 % to the
+        # geometric depth (see GeometryErrorCoder)
+        bbox_coder=dict(original_mapping='inverse_affine')),
 )
 
 train_dataloader = dict(
-    batch_size=8,  # official: 8
+    batch_size=4,  # official: 8 (more, smaller steps in the same time)
     num_workers=1,
     persistent_workers=True,
     dataset=dict(data_root=data_root, pipeline=train_pipeline))
@@ -107,7 +120,7 @@ train_cfg = dict(max_epochs=max_epochs, val_interval=max_epochs)
 optim_wrapper = dict(optimizer=dict(lr=1e-3))  # official: 2e-4
 param_scheduler = [
     dict(type='LinearLR', start_factor=0.1, by_epoch=False, begin=0,
-         end=50),
+         end=100),
     dict(type='MultiStepLR', by_epoch=True, begin=0, end=max_epochs,
          milestones=[13], gamma=0.2)
 ]

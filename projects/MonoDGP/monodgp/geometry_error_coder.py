@@ -66,8 +66,21 @@ class GeometryErrorCoder(BaseBBoxCoder):
     - ``'fusion'``: the mean of direct, geometric and depth-map depth
       (MonoDETR's weighted fusion).
 
+    Normalised input coordinates are mapped to original pixels in one of
+    two ways (``original_mapping``):
+
+    - ``'image_size'`` (official): times the original image size. Exact
+      only when the input has the image's aspect ratio (1280x384 vs
+      1242x375 on KITTI: 0.6 % off vertically).
+    - ``'inverse_affine'``: the inverse of the test-time affine of
+      :class:`MonoDGPAffineResize` (uniform scale ``input_w / W``, centres
+      aligned), exact for any input size. With a 384x128 input on KITTI
+      the official mapping makes 2D heights 9 % too small and the
+      geometric depth 10 % too large, an error ``Z_err`` has to learn.
+
     Args:
         depth_mode (str): One of the modes above.
+        original_mapping (str): 'image_size' or 'inverse_affine'.
         num_heading_bins (int): Bins of the observation angle.
         min_box_height (float): Clamp of the 2D height in pixels (1 in the
             official code), which keeps the depth finite.
@@ -76,9 +89,11 @@ class GeometryErrorCoder(BaseBBoxCoder):
     DEPTH_MODES = ('geometry_error', 'geometry', 'geometry_center',
                    'height3d_error', 'height2d_error', 'direct', 'depth_map',
                    'fusion')
+    ORIGINAL_MAPPINGS = ('image_size', 'inverse_affine')
 
     def __init__(self,
                  depth_mode: str = 'geometry_error',
+                 original_mapping: str = 'image_size',
                  num_heading_bins: int = 12,
                  min_box_height: float = 1.0,
                  code_size: int = 7) -> None:
@@ -86,7 +101,12 @@ class GeometryErrorCoder(BaseBBoxCoder):
         if depth_mode not in self.DEPTH_MODES:
             raise ValueError(f'depth_mode must be one of {self.DEPTH_MODES}, '
                              f'got {depth_mode!r}')
+        if original_mapping not in self.ORIGINAL_MAPPINGS:
+            raise ValueError('original_mapping must be one of '
+                             f'{self.ORIGINAL_MAPPINGS}, got '
+                             f'{original_mapping!r}')
         self.depth_mode = depth_mode
+        self.original_mapping = original_mapping
         self.num_heading_bins = num_heading_bins
         self.bin_size = 2 * math.pi / num_heading_bins
         self.min_box_height = min_box_height
@@ -141,6 +161,26 @@ class GeometryErrorCoder(BaseBBoxCoder):
         return self.encode_box6d(centers_2d, bboxes, input_size)
 
     # ------------------------------------------------------------ decode
+    def original_frame(self, ori_shape: Tuple[int, int],
+                       input_shape: Tuple[int, int]
+                       ) -> Tuple[Tuple[float, float], Tuple[float, float]]:
+        """Scale and offset that map normalised input (u, v) to original
+        pixels: ``original = normalised * scale + offset``.
+
+        Args:
+            ori_shape (tuple[int]): Original image (h, w).
+            input_shape (tuple[int]): Network input (h, w) (``img_shape``).
+
+        Returns:
+            tuple: ``(scale_u, scale_v)`` and ``(offset_u, offset_v)``.
+        """
+        ori_h, ori_w = ori_shape[:2]
+        if self.original_mapping == 'image_size':
+            return (float(ori_w), float(ori_h)), (0., 0.)
+        input_h, input_w = input_shape[:2]
+        span_v = input_h * ori_w / input_w  # input height in original px
+        return (float(ori_w), span_v), (0., (ori_h - span_v) / 2)
+
     @staticmethod
     def box6d_to_xyxy(box6d: Tensor) -> Tensor:
         """(cx3d, cy3d, l, r, t, b) -> (x1, y1, x2, y2), same units."""
@@ -156,7 +196,8 @@ class GeometryErrorCoder(BaseBBoxCoder):
             box6d (Tensor): Has shape (bs, num_queries, 6).
             height_3d (Tensor): Has shape (bs, num_queries).
             focal (Tensor): Original focal length per image, (bs, ).
-            img_height (Tensor): Original image height per image, (bs, ).
+            img_height (Tensor): Original pixels per normalised input
+                height (:meth:`original_frame`), (bs, ).
             box_height_error (Tensor, optional): Pixels subtracted from the
                 2D height, (bs, num_queries).
 
@@ -184,7 +225,8 @@ class GeometryErrorCoder(BaseBBoxCoder):
             depth_preds (Tensor): Raw depth head output (depth_param,
                 log_sigma), has shape (bs, num_queries, 2).
             focal (Tensor): Original fx per image, has shape (bs, ).
-            img_height (Tensor): Original image height per image, (bs, ).
+            img_height (Tensor): Original pixels per normalised input
+                height (:meth:`original_frame`), (bs, ).
             weighted_depth (Tensor, optional): Softmax-weighted depth map,
                 (bs, h_dep, w_dep); needed by 'depth_map' and 'fusion'.
 
@@ -259,14 +301,16 @@ class GeometryErrorCoder(BaseBBoxCoder):
 
     def decode(self, box6d: Tensor, size_3d: Tensor, depth: Tensor,
                heading_preds: Tensor, cam2img: Tensor,
-               ori_shape: Tuple[int, int]) -> Dict[str, Tensor]:
+               ori_shape: Tuple[int, int],
+               input_shape: Optional[Tuple[int, int]] = None
+               ) -> Dict[str, Tensor]:
         """Decode one image's selected queries to KITTI camera boxes.
 
-        As the official code, normalised coordinates are mapped back with
-        the original image size (not the inverse affine), locations are
-        back-projected with the original intrinsics, ``y`` is moved to the
-        bottom centre, and ``ry = alpha + atan2(u_2d - cu, fu)`` uses the 2D
-        box centre.
+        Normalised coordinates are mapped back by
+        :meth:`original_frame` (official: times the original image size),
+        locations are back-projected with the original intrinsics, ``y`` is
+        moved to the bottom centre, and ``ry = alpha + atan2(u_2d - cu,
+        fu)`` uses the 2D box centre (as the official code).
 
         Args:
             box6d (Tensor): Has shape (num_dets, 6).
@@ -275,16 +319,22 @@ class GeometryErrorCoder(BaseBBoxCoder):
             heading_preds (Tensor): Has shape (num_dets, 2 * bins).
             cam2img (Tensor): Original intrinsics, (3 | 4, 4) or (3, 3).
             ori_shape (tuple[int]): Original image (h, w).
+            input_shape (tuple[int], optional): Network input (h, w);
+                needed by ``original_mapping='inverse_affine'``.
 
         Returns:
             dict: ``bboxes_3d`` (num_dets, 7) as (x, y, z, l, h, w, ry)
             with (x, y, z) the bottom centre; ``bboxes`` (num_dets, 4) 2D
             boxes (x1, y1, x2, y2) in original pixels; ``alpha``.
         """
-        img_h, img_w = ori_shape
-        scale = box6d.new_tensor([img_w, img_h])
-        centre = box6d[:, :2] * scale
-        bboxes = self.box6d_to_xyxy(box6d) * scale.repeat(2)
+        if input_shape is None and self.original_mapping != 'image_size':
+            raise ValueError(f'original_mapping={self.original_mapping!r} '
+                             'needs the input shape')
+        scale, offset = self.original_frame(ori_shape, input_shape)
+        scale, offset = box6d.new_tensor(scale), box6d.new_tensor(offset)
+        centre = box6d[:, :2] * scale + offset
+        bboxes = (self.box6d_to_xyxy(box6d) * scale.repeat(2) +
+                  offset.repeat(2))
         fu, fv = cam2img[0, 0], cam2img[1, 1]
         cu, cv = cam2img[0, 2], cam2img[1, 2]
         tx = -cam2img[0, 3] / fu if cam2img.shape[1] > 3 else 0.

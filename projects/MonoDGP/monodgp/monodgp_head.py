@@ -129,12 +129,17 @@ class MonoDGPHead(BaseModule):
         """Keep the DETR-style init of ``_init_layers`` (no re-init)."""
 
     # ----------------------------------------------------------- forward
-    @staticmethod
-    def camera_tensors(batch_img_metas: List[dict],
+    def camera_tensors(self, batch_img_metas: List[dict],
                        device: torch.device) -> Tuple[Tensor, Tensor]:
-        """Original focal length and image height per image, (bs, ) each."""
+        """Original focal length and original pixels per normalised input
+        height (the original image height in the official mapping) per
+        image, (bs, ) each."""
         focal = [float(meta['cam2img'][0][0]) for meta in batch_img_metas]
-        height = [float(meta['ori_shape'][0]) for meta in batch_img_metas]
+        height = [
+            self.bbox_coder.original_frame(meta['ori_shape'],
+                                           meta['img_shape'])[0][1]
+            for meta in batch_img_metas
+        ]
         return (torch.tensor(focal, device=device),
                 torch.tensor(height, device=device))
 
@@ -439,7 +444,8 @@ class MonoDGPHead(BaseModule):
         cam2img = box6d.new_tensor(img_meta['cam2img'])
         decoded = self.bbox_coder.decode(box6d[query], size_3d[query],
                                          depth[query, 0], heading[query],
-                                         cam2img, img_meta['ori_shape'][:2])
+                                         cam2img, img_meta['ori_shape'][:2],
+                                         img_meta['img_shape'][:2])
         scores = probs * torch.exp(-depth[query, 1])
         box_type = img_meta.get('box_type_3d', CameraInstance3DBoxes)
         results_3d = InstanceData(

@@ -32,8 +32,8 @@ Geometry conventions (identical to KITTI and mmdet3d):
   ignores them).
 * ``alpha = rotation_y - atan2(x, z)`` wrapped to ``(-pi, pi]``.
 * Objects closer than :data:`MIN_DEPTH`, with a corner closer than
-  :data:`MIN_CORNER_DEPTH`, or whose silhouette lies completely outside the
-  image are neither drawn nor emitted.
+  :data:`MIN_CORNER_DEPTH`, or whose clipped 2D box is narrower or lower
+  than :data:`MIN_VISIBLE_PX` are neither drawn nor emitted.
 * Geometry is rounded to the 2 decimals written in ``label_2`` *before*
   rendering, so the labels are exactly consistent with the pixels.
 
@@ -115,10 +115,21 @@ MAX_OBJECTS = 10
 DEPTH_RANGE = (5.0, 60.0)
 DEPTH_BETA = (1.6, 2.6)  # skews depth towards 10-30 m like KITTI
 CENTRE_U_RANGE = (-0.1, 1.1)  # projected centre column, fraction of width
+# mmdet3d's KittiMetric drops predictions whose centre is more than 40 m
+# to the side (its pcd_limit_range); objects stay inside that
+MAX_LATERAL_M = 39.5
 BEV_CLEARANCE = 0.3  # metres between footprint circles
+# Most KITTI cars and cyclists drive along the road (yaw near +-pi/2); this
+# share of them does so here (yaw sd below), the rest and all pedestrians
+# face any direction.
+ALONG_ROAD_PROB = 0.75
+ALONG_ROAD_YAW_SD = 0.15
 MAX_PLACEMENT_TRIES = 200
 MIN_DEPTH = 2.0
 MIN_CORNER_DEPTH = 0.5
+# narrower visible boxes are not drawn: their 2D box depends on the clip
+# convention (KITTI labels end at W - 1, mmdet3d's KittiMetric clips at W)
+MIN_VISIBLE_PX = 3.0
 
 # -------------------------------------------------------------------- labels
 LABEL_DECIMALS = 2
@@ -514,11 +525,15 @@ def quantize_object(obj: SyntheticObject) -> SyntheticObject:
 
 
 def _is_renderable(obj: SyntheticObject, proj: np.ndarray) -> bool:
-    """Depth limits and 'at least partly inside the image' test."""
+    """Depth limits and 'at least :data:`MIN_VISIBLE_PX` inside the
+    image' test."""
     if obj.z < MIN_DEPTH:
         return False
     uv, depth = project_points(box_corners(obj), proj)
     if depth.min() < MIN_CORNER_DEPTH:
+        return False
+    x1, y1, x2, y2 = _clipped_bbox(uv)
+    if min(x2 - x1, y2 - y1) < MIN_VISIBLE_PX:
         return False
     return _truncation(uv) < 1.0
 
@@ -551,7 +566,8 @@ def _sample_placement(rng: np.random.Generator,
     near, far = DEPTH_RANGE
     z = near + (far - near) * rng.beta(*DEPTH_BETA)
     u = IMAGE_WIDTH * rng.uniform(*CENTRE_U_RANGE)
-    x = (u - proj[0, 2]) * z / proj[0, 0]
+    x = float(np.clip((u - proj[0, 2]) * z / proj[0, 0], -MAX_LATERAL_M,
+                      MAX_LATERAL_M))
     y = CAMERA_HEIGHT + rng.normal() * GROUND_HEIGHT_NOISE_SD
     return x, y, z
 
@@ -570,13 +586,22 @@ def _collides(obj: SyntheticObject, others: Sequence[SyntheticObject]) -> bool:
     return False
 
 
+def _sample_yaw(rng: np.random.Generator, name: str) -> float:
+    """Samples ``rotation_y``: along the road (either way) with
+    probability :data:`ALONG_ROAD_PROB` for vehicles, else uniform."""
+    if name != 'Pedestrian' and rng.uniform() < ALONG_ROAD_PROB:
+        direction = math.pi / 2 if rng.uniform() < 0.5 else -math.pi / 2
+        return wrap_angle(direction + rng.normal() * ALONG_ROAD_YAW_SD)
+    return wrap_angle(rng.uniform(-math.pi, math.pi))
+
+
 def _sample_object(rng: np.random.Generator,
                    proj: np.ndarray) -> SyntheticObject:
     """Samples one random (quantized) object."""
     name = CLASS_NAMES[rng.choice(len(CLASS_NAMES), p=CLASS_PROBS)]
     h, w, l = _sample_dimensions(rng, name)  # noqa: E741
     x, y, z = _sample_placement(rng, proj)
-    ry = wrap_angle(rng.uniform(-math.pi, math.pi))
+    ry = _sample_yaw(rng, name)
     color, accent, skin = _sample_colours(rng, name)
     return quantize_object(
         SyntheticObject(name, h, w, l, x, y, z, ry, color, accent, skin))

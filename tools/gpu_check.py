@@ -1,0 +1,176 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""One short check of MonoDGP on a CUDA GPU (the project never needs one).
+
+    python tools/gpu_check.py [--config CFG] [--shape 384 1280]
+        [--train-iters 5] [--runs 50] [--warmup 10] [--json PATH]
+
+1. mmcv's compiled deformable-attention kernel is used on CUDA (calls of
+   ``MultiScaleDeformableAttnFunction`` are counted), not the fallback;
+2. CPU and CUDA give the same network outputs for the same weights and
+   image (max absolute and relative difference per output);
+3. a few training iterations on CUDA with random ground truth run and
+   give finite losses;
+4. inference latency at batch 1, synchronised, median of ``--runs`` after
+   ``--warmup``.
+
+Random weights (pretrained off) and the random inputs of
+``tools/benchmark.py``. Prints a table with the card; ``--device cpu`` runs
+the same steps on CPU only (to test this script without a GPU). ``CFG``
+defaults to ``projects/MonoDGP/configs/monodgp_kitti.py``.
+"""
+import argparse
+import copy
+import json
+import os.path as osp
+import platform
+import statistics
+import sys
+
+import torch
+
+sys.path.insert(0, osp.dirname(osp.abspath(__file__)))
+sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+
+import benchmark as bench  # noqa: E402
+
+DEFAULT_CONFIG = 'projects/MonoDGP/configs/monodgp_kitti.py'
+EXIT_NO_CUDA = 2
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--config', default=DEFAULT_CONFIG)
+    parser.add_argument('--device', default='cuda', choices=('cuda', 'cpu'))
+    parser.add_argument('--shape', nargs=2, type=int, default=(384, 1280),
+                        metavar=('H', 'W'))
+    parser.add_argument('--train-iters', type=int, default=5)
+    parser.add_argument('--train-batch', type=int, default=2)
+    parser.add_argument('--runs', type=int, default=50)
+    parser.add_argument('--warmup', type=int, default=10)
+    parser.add_argument('--json', default=None)
+    parser.add_argument('--cfg-options', nargs='+', default=())
+    return parser.parse_args(argv)
+
+
+class KernelCalls:
+    """Counts calls of mmcv's compiled deformable-attention function."""
+
+    def __enter__(self):
+        from mmcv.ops import multi_scale_deform_attn as msda
+        self._cls = msda.MultiScaleDeformableAttnFunction
+        self._forward = self._cls.forward
+        self.count = 0
+
+        def counted(ctx, *args, **kwargs):
+            self.count += 1
+            return self._forward(ctx, *args, **kwargs)
+
+        self._cls.forward = staticmethod(counted)
+        return self
+
+    def __exit__(self, *exc):
+        self._cls.forward = staticmethod(self._forward)
+        return False
+
+
+def compare_outputs(model, device, shape, seed=0):
+    """Max |diff| and max relative diff of every network output, CPU vs
+    ``device``, for the same weights and image.
+
+    Returns:
+        tuple: (list of per-output dicts, kernel call count on ``device``).
+    """
+    reference = copy.deepcopy(model).cpu().eval()
+    model.eval()
+    inputs, samples = bench.make_batch(1, shape, 0, 'cpu', seed)
+    with torch.no_grad():
+        expected = bench._tensors(
+            bench.network_forward(reference, inputs, samples))
+        inputs_dev = dict(imgs=inputs['imgs'].to(device))
+        samples_dev = [s.to(device) for s in samples]
+        with KernelCalls() as calls:
+            actual = bench._tensors(
+                bench.network_forward(model, inputs_dev, samples_dev))
+    rows = []
+    for i, (exp, act) in enumerate(zip(expected, actual)):
+        diff = (act.cpu().double() - exp.double()).abs()
+        scale = exp.double().abs().max().clamp(min=1e-12)
+        rows.append(
+            dict(output=i, shape=list(exp.shape),
+                 max_abs=float(diff.max()) if diff.numel() else 0.,
+                 max_rel=float(diff.max() / scale) if diff.numel() else 0.,
+                 finite=bool(torch.isfinite(act).all())))
+    return rows, calls.count
+
+
+def train_iterations(model, cfg, device, shape, iters, batch):
+    """Losses of ``iters`` training steps on random ground truth."""
+    model.train()
+    optim_wrapper = bench.build_optim_wrapper(model, cfg)
+    losses = []
+    for step in range(iters):
+        inputs, samples = bench.make_batch(batch, shape, 4, device, step)
+        losses.append(
+            float(bench.train_step(model, optim_wrapper, inputs, samples)))
+    return losses
+
+
+def latency(model, device, shape, runs, warmup):
+    """Synchronised batch-1 inference times (s)."""
+    model.eval()
+    inputs, samples = bench.make_batch(1, shape, 0, device, 0)
+
+    def run():
+        with torch.no_grad():
+            bench.predict(model, inputs, samples)
+
+    return bench.time_calls(run, runs, warmup, device)
+
+
+def card(device):
+    if device == 'cuda':
+        return (f'{torch.cuda.get_device_name()} (CUDA {torch.version.cuda}'
+                f', torch {torch.__version__})')
+    return f'CPU {platform.processor() or platform.machine()} ' \
+           f'(torch {torch.__version__})'
+
+
+def main(argv=None) -> dict:
+    args = parse_args(argv)
+    if args.device == 'cuda' and not torch.cuda.is_available():
+        print('gpu_check: no CUDA device visible to torch '
+              f'{torch.__version__}; nothing checked', file=sys.stderr)
+        sys.exit(EXIT_NO_CUDA)
+    shape = tuple(args.shape)
+    cfg = bench.load_config(args.config, args.cfg_options)
+    model = bench.build_model(cfg, args.device)
+    rows, kernel_calls = compare_outputs(model, args.device, shape)
+    losses = train_iterations(model, cfg, args.device, shape,
+                              args.train_iters, args.train_batch)
+    times = latency(model, args.device, shape, args.runs, args.warmup)
+    result = dict(
+        device=card(args.device), config=args.config, shape=list(shape),
+        kernel_calls=kernel_calls, outputs=rows, train_losses=losses,
+        latency_median_s=statistics.median(times),
+        latency_min_s=min(times), latency_max_s=max(times), runs=len(times))
+    print(f'device: {result["device"]}')
+    print(f'mmcv deformable-attention kernel calls in one forward: '
+          f'{kernel_calls}')
+    print('| output | shape | max abs diff | max rel diff | finite |')
+    print('|---|---|---|---|---|')
+    for row in rows:
+        print(f'| {row["output"]} | {row["shape"]} | {row["max_abs"]:.3g} '
+              f'| {row["max_rel"]:.3g} | {row["finite"]} |')
+    print('training losses: ' + ', '.join(f'{v:.4f}' for v in losses))
+    print(f'latency bs1 {shape[0]}x{shape[1]}: median '
+          f'{result["latency_median_s"] * 1e3:.1f} ms (min '
+          f'{result["latency_min_s"] * 1e3:.1f}, max '
+          f'{result["latency_max_s"] * 1e3:.1f}, {len(times)} runs)')
+    if args.json:
+        with open(args.json, 'w') as f:
+            json.dump(result, f, indent=2)
+    return result
+
+
+if __name__ == '__main__':
+    main()
