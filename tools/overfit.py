@@ -16,7 +16,7 @@ The default network is the CPU-sized ``monodgp_demo.py`` (384x128 input);
 ``--config projects/MonoDGP/configs/monodgp_kitti.py --pretrained`` checks
 the full model (about 20x slower per step on CPU). The defaults (1000
 iterations, batch 2, AdamW 1e-3, x0.1 for the last fifth) reached 100 on
-KITTI frame 000007 in 13-17 minutes on 2 CPU cores (see the README).
+KITTI frame 000007 in 9 minutes on 2 idle CPU cores (see the README).
 """
 import argparse
 import copy
