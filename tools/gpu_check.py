@@ -22,7 +22,6 @@ import argparse
 import copy
 import json
 import os.path as osp
-import platform
 import statistics
 import sys
 
@@ -115,24 +114,11 @@ def train_iterations(model, cfg, device, shape, iters, batch):
     return losses
 
 
-def latency(model, device, shape, runs, warmup):
-    """Synchronised batch-1 inference times (s)."""
-    model.eval()
-    inputs, samples = bench.make_batch(1, shape, 0, device, 0)
-
-    def run():
-        with torch.no_grad():
-            bench.predict(model, inputs, samples)
-
-    return bench.time_calls(run, runs, warmup, device)
-
-
-def card(device):
-    if device == 'cuda':
-        return (f'{torch.cuda.get_device_name()} (CUDA {torch.version.cuda}'
-                f', torch {torch.__version__})')
-    return f'CPU {platform.processor() or platform.machine()} ' \
-           f'(torch {torch.__version__})'
+def benchmark_args(args):
+    """The options ``tools/benchmark.py``'s helpers read, at batch 1."""
+    return argparse.Namespace(
+        batch=1, shape=tuple(args.shape), device=args.device, seed=0,
+        runs=args.runs, warmup=args.warmup, cfg_options=args.cfg_options)
 
 
 def main(argv=None) -> dict:
@@ -147,13 +133,17 @@ def main(argv=None) -> dict:
     rows, kernel_calls = compare_outputs(model, args.device, shape)
     losses = train_iterations(model, cfg, args.device, shape,
                               args.train_iters, args.train_batch)
-    times = latency(model, args.device, shape, args.runs, args.warmup)
+    opts = benchmark_args(args)
+    times, _ = bench.measure_latency(model, opts)
+    env = bench.environment(opts)
     result = dict(
-        device=card(args.device), config=args.config, shape=list(shape),
+        device=env.get('gpu', env['machine']), environment=env,
+        config=args.config, shape=list(shape),
         kernel_calls=kernel_calls, outputs=rows, train_losses=losses,
         latency_median_s=statistics.median(times),
         latency_min_s=min(times), latency_max_s=max(times), runs=len(times))
-    print(f'device: {result["device"]}')
+    print(f'device: {result["device"]} (torch {env["torch"]}, '
+          f'CUDA {torch.version.cuda})')
     print(f'mmcv deformable-attention kernel calls in one forward: '
           f'{kernel_calls}')
     print('| output | shape | max abs diff | max rel diff | finite |')
