@@ -6,7 +6,6 @@ A randomly initialised ResNet-18 MonoDGP with a 320x96 input keeps the CLI
 runs at a few seconds on CPU; the image is a small generated street-like
 PNG with the KITTI 000007 calibration.
 """
-import importlib.util
 import math
 import os.path as osp
 import shutil
@@ -20,6 +19,7 @@ from mmdet3d.structures.bbox_3d import points_cam2img
 from mmengine.config import Config
 from mmengine.structures import InstanceData
 
+from model_utils import load_tool
 from projects.MonoDGP.monodgp.apis import (CalibError, cam2img_from_numbers,
                                            draw_image_boxes, init_model,
                                            kitti_result_lines, load_cam2img,
@@ -51,18 +51,9 @@ IMG_SHAPE = (375, 1242)  # (h, w), as KITTI
 CLASSES = ('Pedestrian', 'Cyclist', 'Car')
 
 
-def load_tool():
-    """``tools/infer.py`` as a module."""
-    spec = importlib.util.spec_from_file_location(
-        'monodgp_infer_tool', osp.join(REPO, 'tools', 'infer.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope='module')
 def tool():
-    return load_tool()
+    return load_tool('infer')
 
 
 @pytest.fixture(scope='module')

@@ -1,14 +1,13 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """tools/test.py: --format-only writes one KITTI txt per test frame, named
 by the frame ids of the infos; --show-dir writes one picture per frame."""
-import importlib.util
 import os.path as osp
 
 import torch
 from mmdet3d.registry import MODELS
 from mmengine.config import Config
 
-from model_utils import set_scope
+from model_utils import load_tool, set_scope
 from projects.MonoDGP.monodgp.converters.kitti_mono import \
     create_kitti_mono_infos
 from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
@@ -20,14 +19,6 @@ NUM_TEST = 3
 #: a small model and input keep the test fast
 SMALL = ['model.backbone.depth=18', 'model.backbone.init_cfg=None',
          'test_dataloader.dataset.pipeline.1.input_size=(256,64)']
-
-
-def load_tool(name):
-    spec = importlib.util.spec_from_file_location(
-        name, osp.join(REPO, 'tools', f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def demo_root_and_checkpoint(tmp_path, num_val, num_test):

@@ -8,7 +8,7 @@
 Creates the demo data if missing, trains ``monodgp_demo.py`` with mmengine's
 runner, evaluates the final weights with mmdet3d's ``KittiMetric`` on the
 demo val split, prints the Car AP table and writes prediction pictures
-(``<work-dir>/<timestamp>/vis_data/vis_image``... see the log).
+(``<work-dir>/<timestamp>/demo_vis``).
 """
 import argparse
 import os.path as osp
@@ -16,7 +16,6 @@ import sys
 
 sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
 
-from mmdet3d.engine.hooks import Det3DVisualizationHook  # noqa: E402
 from mmengine.config import Config, DictAction  # noqa: E402
 from mmengine.runner import Runner  # noqa: E402
 
@@ -60,15 +59,18 @@ def ensure_demo_data(data_root: str) -> None:
 def build_cfg(args) -> Config:
     cfg = Config.fromfile(args.config)
     root = args.data_root.rstrip('/') + '/'
-    for loader in ('train_dataloader', 'val_dataloader', 'test_dataloader'):
+    for loader in ('train_dataloader', 'test_dataloader'):
         cfg[loader].dataset.data_root = root
-    for evaluator in ('val_evaluator', 'test_evaluator'):
-        cfg[evaluator].ann_file = root + 'kitti_infos_val.pkl'
-    # drawn only in the final test (see main): mmdet3d 1.4's hook crashes
-    # in validation on a frame without predictions (add_image(None))
+    cfg.test_evaluator.ann_file = root + 'kitti_infos_val.pkl'
     cfg.default_hooks.visualization = dict(
-        type='Det3DVisualizationHook', draw=False, vis_task='mono_det',
+        type='Det3DVisualizationHook', draw=True, vis_task='mono_det',
         interval=args.vis_interval, score_thr=0.2, test_out_dir='demo_vis')
+    # the final test evaluates the same last weights; a validation after
+    # the last epoch (mmengine always runs one) would repeat it (and
+    # mmdet3d 1.4's hook crashes in validation on a frame without
+    # predictions: add_image(None))
+    cfg.val_cfg = cfg.val_dataloader = cfg.val_evaluator = None
+    cfg.default_hooks.checkpoint.save_best = None
     if args.cfg_options:
         cfg.merge_from_dict(args.cfg_options)
     cfg.work_dir = args.work_dir
@@ -88,9 +90,6 @@ def main(argv=None) -> dict:
     ensure_demo_data(args.data_root)
     runner = Runner.from_cfg(build_cfg(args))
     runner.train()
-    for hook in runner.hooks:
-        if isinstance(hook, Det3DVisualizationHook):
-            hook.draw = True
     metrics = runner.test()
     print(format_table(metrics))
     return metrics

@@ -3,8 +3,9 @@
 # monodgp_kitti.py, with a 384x128 input (1280x384 official: 10x fewer
 # pixels), a half-width ResNet-18 trained from scratch (no pretrained
 # download in the demo), narrower and shallower transformers, fewer query
-# groups, no Mixup3D / random crop and a short schedule. Numbers from this
-# config are for the synthetic demo set only.
+# groups, no photometric distortion / Mixup3D / random crop and a short
+# cosine schedule. Numbers from this config are for the synthetic demo set
+# only.
 _base_ = ['./monodgp_kitti.py']
 
 data_root = 'data/demo_kitti/'
@@ -12,6 +13,7 @@ input_size = (384, 128)  # official: (1280, 384)
 num_groups = 3  # official: 11 (550 queries make the decoder's self-attention
 # 13x dearer on CPU)
 class_names = ['Pedestrian', 'Cyclist', 'Car']
+train_classes = ['Car']  # as official (its writelist)
 load_pipeline = [
     dict(type='MonoDGPLoadImageFromFile'),
     dict(
@@ -24,13 +26,17 @@ load_pipeline = [
 ]
 train_pipeline = [
     *load_pipeline,
-    dict(type='MonoDGPPhotoMetricDistortion'),
+    # official: MonoDGPPhotoMetricDistortion here and Mixup3D (prob 0.5)
+    # after the flip; left out, as the random crop below: the short
+    # schedule underfits (train AP ~ val AP) and the distortion was 18 ms
+    # of a sample's 40 ms loading
     dict(type='MonoDGPRandomFlip3D', flip_ratio_bev_horizontal=0.5),
-    # official: Mixup3D (prob 0.5) here; left out, as the random crop
-    # below: 16 epochs are too short for augmentation to pay off
     dict(type='MonoDGPAlphaTarget'),
-    # the demo trains all three classes (official: Cars only)
-    dict(type='MonoDGPLabelFilter', min_depth=2.0, max_depth=65.0),
+    dict(
+        type='MonoDGPLabelFilter',
+        min_depth=2.0,
+        max_depth=65.0,
+        keep_labels=[class_names.index(name) for name in train_classes]),
     dict(type='MonoDGPAffineResize', input_size=input_size,
          random_crop=0.0),  # official: 0.5
     dict(type='MonoDGPRegionMask'),
@@ -57,7 +63,7 @@ num_layers = 2  # official: 3 (encoder, 2D decoder, 3D decoder)
 ffn_cfg = dict(embed_dims=embed_dims, feedforward_channels=256, ffn_drop=0.0)
 attn_cfg = dict(embed_dims=embed_dims, num_heads=8, dropout=0.0)
 # official: 4 sampling points; 2 make a CPU step 20 % faster (the sparse
-# sampler's backward is its largest cost), 16 epochs then take ~15 minutes
+# sampler's backward is its largest cost)
 deform_cfg = dict(
     embed_dims=embed_dims, num_levels=4, num_points=2, dropout=0.0)
 model = dict(
@@ -115,13 +121,17 @@ test_dataloader = val_dataloader
 val_evaluator = dict(ann_file=data_root + 'kitti_infos_val.pkl')
 test_evaluator = val_evaluator
 
-max_epochs = 16  # official: 250
+max_epochs = 18  # official: 250
 train_cfg = dict(max_epochs=max_epochs, val_interval=max_epochs)
-optim_wrapper = dict(optimizer=dict(lr=1e-3))  # official: 2e-4
+optim_wrapper = dict(optimizer=dict(lr=2e-3))  # official: 2e-4
+warmup_epochs = 2  # linear warm-up, 100 iterations (official: none)
+# official: x0.5 at epochs 85, 125, 165 and 205; a cosine decay
+# suits a short run better
 param_scheduler = [
-    dict(type='LinearLR', start_factor=0.1, by_epoch=False, begin=0,
-         end=100),
-    dict(type='MultiStepLR', by_epoch=True, begin=0, end=max_epochs,
-         milestones=[13], gamma=0.2)
+    dict(type='LinearLR', start_factor=0.1, by_epoch=True, begin=0,
+         end=warmup_epochs, convert_to_iter_based=True),
+    dict(type='CosineAnnealingLR', by_epoch=True, begin=warmup_epochs,
+         end=max_epochs, T_max=max_epochs - warmup_epochs, eta_min=1e-5,
+         convert_to_iter_based=True)
 ]
 default_hooks = dict(logger=dict(interval=10))

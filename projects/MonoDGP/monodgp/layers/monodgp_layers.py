@@ -23,9 +23,9 @@ from torch import Tensor, nn
 from .box_aware_deformable_attention import BoxAwareDeformableAttention
 
 __all__ = [
-    'VisualEncoderLayer', 'VisualEncoder', 'VisualDecoderLayer2D', 'VisualDecoder2D', 'DepthGuidedDecoderLayer3D',
-    'DepthGuidedDecoder3D', 'refine_reference', 'scale_by_valid_ratios',
-    'group_self_attn_mask'
+    'VisualEncoderLayer', 'VisualEncoder', 'VisualDecoderLayer2D',
+    'VisualDecoder2D', 'DepthGuidedDecoderLayer3D', 'DepthGuidedDecoder3D',
+    'refine_reference', 'scale_by_valid_ratios', 'group_self_attn_mask'
 ]
 
 #: Per-coordinate index into (w_ratio, h_ratio) for (cx, cy, l, r, t, b).
