@@ -29,6 +29,8 @@ import pytest
 import torch
 from torch import nn
 
+from model_utils import load_tool
+
 WORLD_SIZE = 2
 NUM_GTS = (3, 1)
 INPUT_SHAPE = (64, 128)
@@ -157,7 +159,6 @@ def test_ddp_matches_single_process(tmp_path):
 @pytest.mark.parametrize('impl', ['torch', 'mmcv'])
 def test_sync_bn_option_sets_cfg(impl):
     # Runner.wrap_model converts BN with cfg.sync_bn when distributed
-    from model_utils import load_tool
     train = load_tool('train')
     cfg = train.build_cfg(train.parse_args([CONFIG, '--sync-bn', impl]))
     assert cfg.sync_bn == impl
