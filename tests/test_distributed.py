@@ -188,3 +188,84 @@ def test_dist_train_script_reaches_train_py():
          '--help'], env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert '--sync-bn' in proc.stdout
+
+
+def test_setup_cpu_distributed_without_cuda(monkeypatch):
+    runner_utils = load_tool('runner_utils')
+    monkeypatch.setattr(runner_utils.torch.cuda, 'is_available',
+                        lambda: False)
+    monkeypatch.setattr(runner_utils.torch_dist, 'is_initialized',
+                        lambda: True)
+    from mmengine.config import Config
+    cfg = Config(dict(launcher='none'))
+    runner_utils.setup_cpu_distributed(cfg)
+    assert 'model_wrapper_cfg' not in cfg and 'env_cfg' not in cfg
+    cfg = Config(dict(launcher='pytorch',
+                      env_cfg=dict(dist_cfg=dict(backend='nccl'))))
+    runner_utils.setup_cpu_distributed(cfg)
+    assert cfg.env_cfg.dist_cfg.backend == 'gloo'
+    assert cfg.model_wrapper_cfg.type == 'MMDistributedDataParallel'
+    assert cfg.model_wrapper_cfg.device_ids is None
+    cfg = Config(dict(launcher='pytorch'))  # no env_cfg at all
+    runner_utils.setup_cpu_distributed(cfg)
+    assert cfg.env_cfg.dist_cfg.backend == 'gloo'
+    # an explicit CPU backend and wrapper are kept
+    cfg = Config(dict(launcher='pytorch',
+                      env_cfg=dict(dist_cfg=dict(backend='mpi')),
+                      model_wrapper_cfg=dict(type='MyWrapper')))
+    runner_utils.setup_cpu_distributed(cfg)
+    assert cfg.env_cfg.dist_cfg.backend == 'mpi'
+    assert cfg.model_wrapper_cfg == dict(type='MyWrapper', device_ids=None)
+
+
+def _run_dist_script(script, args, work_dir):
+    env = dict(os.environ, PORT=str(_free_port()), OMP_NUM_THREADS='1',
+               PATH=osp.dirname(sys.executable) + os.pathsep +
+               os.environ.get('PATH', ''))
+    proc = subprocess.run(
+        ['bash', osp.join(ROOT, 'tools', script), *args],
+        env=env, capture_output=True, text=True, timeout=600, cwd=work_dir)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc.stdout + proc.stderr
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason='the CPU (gloo) path')
+def test_dist_train_and_test_scripts_run_on_cpu(tmp_path):
+    # the real launchers on a machine without CUDA: 2 gloo processes train
+    # the demo config for 2 iterations and test the checkpoint (KittiMetric
+    # over both ranks' results)
+    from projects.MonoDGP.monodgp.converters.kitti_mono import \
+        create_kitti_mono_infos
+    from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
+        create_synthetic_kitti
+    root = tmp_path / 'demo_kitti'
+    create_synthetic_kitti(str(root), num_train=4, num_val=2, num_test=0)
+    create_kitti_mono_infos(str(root), str(root))
+    config = osp.join(ROOT, 'projects/MonoDGP/configs/monodgp_demo.py')
+    data = [
+        f'train_dataloader.dataset.data_root={root}/',
+        f'test_dataloader.dataset.data_root={root}/',
+        f'test_evaluator.ann_file={root}/kitti_infos_val.pkl',
+        'train_dataloader.num_workers=0', 'test_dataloader.num_workers=0',
+        'train_dataloader.persistent_workers=False',
+        'test_dataloader.persistent_workers=False'
+    ]
+    work_dir = tmp_path / 'work'
+    log = _run_dist_script('dist_train.sh', [
+        config, '2', '--work-dir', str(work_dir), '--cfg-options',
+        'train_cfg.max_epochs=1', 'train_cfg.val_interval=2',
+        'train_dataloader.batch_size=1', 'default_hooks.logger.interval=1',
+        'val_dataloader=None',
+        'val_cfg=None', 'val_evaluator=None', *data
+    ], tmp_path)
+    # mmengine's environment banner calls the world size "GPU number"
+    assert 'Distributed training: True' in log and 'GPU number: 2' in log
+    assert 'Epoch(train) [1][2/2]' in log
+    ckpt = work_dir / 'epoch_1.pth'
+    assert ckpt.is_file()
+    log = _run_dist_script('dist_test.sh', [
+        config, str(ckpt), '2', '--work-dir', str(work_dir / 'test'),
+        '--cfg-options', *data
+    ], tmp_path)
+    assert 'Epoch(test) [1/1]' in log
+    assert 'Car_3D_AP40_moderate_strict' in log
