@@ -28,6 +28,21 @@ def load_tool(name):
     return module
 
 
+def make_demo_set(root, num_train, num_val, num_test=0, workers=1,
+                  **render_kwargs):
+    """Renders a tiny synthetic KITTI-format set into ``root`` and converts
+    it to mmdet3d infos (``kitti_infos_*.pkl`` beside the frames)."""
+    from projects.MonoDGP.monodgp.converters.kitti_mono import \
+        create_kitti_mono_infos
+    from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
+        create_synthetic_kitti
+    create_synthetic_kitti(str(root), num_train=num_train, num_val=num_val,
+                           num_test=num_test, workers=workers,
+                           **render_kwargs)
+    create_kitti_mono_infos(str(root), str(root), workers=workers)
+    return root
+
+
 def set_scope():
     DefaultScope.get_instance('monodgp-test', scope_name='mmdet3d')
 

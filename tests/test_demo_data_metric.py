@@ -11,11 +11,8 @@ from mmengine.fileio import load
 from mmengine.registry import DefaultScope
 from mmengine.structures import InstanceData
 
+from model_utils import make_demo_set
 import projects.MonoDGP.monodgp  # noqa: F401  (registers, CPU IoU)
-from projects.MonoDGP.monodgp.converters.kitti_mono import \
-    create_kitti_mono_infos
-from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
-    create_synthetic_kitti
 
 CLASSES = ['Pedestrian', 'Cyclist', 'Car']
 # enough frames for >= 41 Cars in every KITTI difficulty (AP40 samples 40
@@ -29,9 +26,8 @@ SHIFT_M, SHIFT_RAD = 0.01, 0.001
 @pytest.fixture(scope='module')
 def demo_root(tmp_path_factory):
     root = tmp_path_factory.mktemp('demo_kitti')
-    create_synthetic_kitti(str(root), num_train=2, num_val=NUM_VAL,
-                           num_test=1, seed=0, workers=2)
-    create_kitti_mono_infos(str(root), str(root), workers=2)
+    make_demo_set(root, num_train=2, num_val=NUM_VAL, num_test=1,
+                  workers=2, seed=0)
     return root
 
 

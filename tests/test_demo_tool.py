@@ -2,17 +2,12 @@
 """tools/demo.py end to end on a tiny demo set: one training iteration of
 the real demo config, the KittiMetric test, the printed AP table and the
 prediction pictures."""
-from model_utils import load_tool
-from projects.MonoDGP.monodgp.converters.kitti_mono import \
-    create_kitti_mono_infos
-from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
-    create_synthetic_kitti
+from model_utils import load_tool, make_demo_set
 
 
 def test_demo_trains_tests_prints_table_and_draws(tmp_path, capsys):
     root = tmp_path / 'demo_kitti'
-    create_synthetic_kitti(str(root), num_train=2, num_val=2, num_test=0)
-    create_kitti_mono_infos(str(root), str(root))
+    make_demo_set(root, num_train=2, num_val=2)
     demo = load_tool('demo')
     work_dir = tmp_path / 'work'
     metrics = demo.main([

@@ -29,7 +29,7 @@ import pytest
 import torch
 from torch import nn
 
-from model_utils import load_tool
+from model_utils import load_tool, make_demo_set
 
 WORLD_SIZE = 2
 NUM_GTS = (3, 1)
@@ -234,13 +234,7 @@ def test_dist_train_and_test_scripts_run_on_cpu(tmp_path):
     # the real launchers on a machine without CUDA: 2 gloo processes train
     # the demo config for 2 iterations and test the checkpoint (KittiMetric
     # over both ranks' results)
-    from projects.MonoDGP.monodgp.converters.kitti_mono import \
-        create_kitti_mono_infos
-    from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
-        create_synthetic_kitti
-    root = tmp_path / 'demo_kitti'
-    create_synthetic_kitti(str(root), num_train=4, num_val=2, num_test=0)
-    create_kitti_mono_infos(str(root), str(root))
+    root = make_demo_set(tmp_path / 'demo_kitti', num_train=4, num_val=2)
     config = osp.join(ROOT, 'projects/MonoDGP/configs/monodgp_demo.py')
     data = [
         f'train_dataloader.dataset.data_root={root}/',

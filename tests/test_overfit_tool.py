@@ -6,19 +6,13 @@ import os
 import pytest
 from mmengine.fileio import load
 
-from projects.MonoDGP.monodgp.converters.kitti_mono import \
-    create_kitti_mono_infos
-from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
-    create_synthetic_kitti
-from model_utils import load_tool
+from model_utils import load_tool, make_demo_set
 
 
 @pytest.mark.slow
 def test_overfit_tool_on_demo_frames(tmp_path):
     root = tmp_path / 'demo'
-    create_synthetic_kitti(str(root), num_train=3, num_val=1, num_test=1,
-                           workers=1)
-    create_kitti_mono_infos(str(root), str(root), workers=1)
+    make_demo_set(root, num_train=3, num_val=1, num_test=1)
     work = tmp_path / 'work'
     metrics = load_tool('overfit').main([
         '--data-root', str(root), '--frames', '0', '1', '--iters', '4',

@@ -11,11 +11,8 @@ import pytest
 from mmengine.config import Config
 from mmengine.registry import DefaultScope
 
+from model_utils import make_demo_set
 import projects.MonoDGP.monodgp  # noqa: F401
-from projects.MonoDGP.monodgp.converters.kitti_mono import \
-    create_kitti_mono_infos
-from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
-    create_synthetic_kitti
 from projects.MonoDGP.monodgp.datasets import MonoDGPKittiDataset
 
 DATA_CFG = 'projects/MonoDGP/configs/_base_/datasets/kitti-mono3d-monodgp.py'
@@ -56,9 +53,7 @@ def draw(sample) -> np.ndarray:
 @pytest.fixture(scope='module')
 def demo_dataset(tmp_path_factory):
     root = str(tmp_path_factory.mktemp('demo_pipeline'))
-    create_synthetic_kitti(root, num_train=8, num_val=2, num_test=1,
-                           workers=1)
-    create_kitti_mono_infos(root, root, workers=1)
+    make_demo_set(root, num_train=8, num_val=2, num_test=1)
     cfg = Config.fromfile(DATA_CFG)
     DefaultScope.get_instance('pipeline-pictures', scope_name='mmdet3d')
     return MonoDGPKittiDataset(

@@ -7,11 +7,7 @@ import torch
 from mmdet3d.registry import MODELS
 from mmengine.config import Config
 
-from model_utils import load_tool, set_scope
-from projects.MonoDGP.monodgp.converters.kitti_mono import \
-    create_kitti_mono_infos
-from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
-    create_synthetic_kitti
+from model_utils import load_tool, make_demo_set, set_scope
 
 REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_kitti.py')
@@ -24,9 +20,7 @@ SMALL = ['model.backbone.depth=18', 'model.backbone.init_cfg=None',
 def demo_root_and_checkpoint(tmp_path, num_val, num_test):
     """A tiny demo set and a randomly initialised checkpoint."""
     root = tmp_path / 'demo'
-    create_synthetic_kitti(str(root), num_train=1, num_val=num_val,
-                           num_test=num_test, workers=1)
-    create_kitti_mono_infos(str(root), str(root), workers=1)
+    make_demo_set(root, num_train=1, num_val=num_val, num_test=num_test)
     set_scope()
     cfg = Config.fromfile(CONFIG)
     cfg.model.backbone.update(depth=18, init_cfg=None)
