@@ -11,7 +11,7 @@ from mmengine.fileio import load
 from mmengine.registry import DefaultScope
 from mmengine.structures import InstanceData
 
-from model_utils import make_demo_set
+from model_utils import load_tool, make_demo_set
 import projects.MonoDGP.monodgp  # noqa: F401  (registers, CPU IoU)
 
 CLASSES = ['Pedestrian', 'Cyclist', 'Car']
@@ -201,3 +201,35 @@ def test_first_frame_without_detections_is_still_evaluated(demo_root):
     key = 'pred_instances_3d/KITTI/Car_3D_AP40_moderate_strict'
     assert key not in outputs[KittiMetric]  # the mmdet3d 1.4 behaviour
     assert outputs[MonoDGPKittiMetric][key] > 90
+
+
+def test_move_along_rays_keeps_the_projected_centre():
+    depth_error_ap = load_tool('depth_error_ap')
+    gen = np.random.default_rng(0)
+    boxes = np.concatenate([
+        gen.uniform([-10, 1, 5], [10, 2, 50], (6, 3)),
+        gen.uniform([3, 1.3, 1.5], [5, 1.8, 2], (6, 3)),
+        gen.uniform(-3, 3, (6, 1))], 1)
+    factors = np.exp(0.1 * gen.standard_normal(6))
+    moved = depth_error_ap.move_along_rays(boxes, factors)
+    gravity = CameraInstance3DBoxes(torch.from_numpy(boxes)).gravity_center
+    moved_gravity = CameraInstance3DBoxes(
+        torch.from_numpy(moved)).gravity_center
+    # same ray through the camera centre, distance scaled by the factor
+    assert np.allclose(moved_gravity.numpy(),
+                       gravity.numpy() * factors[:, None])
+    assert np.array_equal(moved[:, 3:], boxes[:, 3:])
+
+
+def test_depth_error_ap_falls_with_the_error(demo_root):
+    """Exact depth scores 100, a 10 % depth error far less (the demo
+    README's depth-precision figures come from this tool)."""
+    depth_error_ap = load_tool('depth_error_ap')
+    table = depth_error_ap.depth_error_ap(
+        str(demo_root / 'kitti_infos_val.pkl'), [1e-3, 0.1], seeds=1)
+    for key in ('BEV_AP40_moderate_loose', '3D_AP40_moderate_strict'):
+        assert table[1e-3][key] == pytest.approx(100.0)
+    assert table[0.1]['BEV_AP40_moderate_loose'] < 50
+    assert table[0.1]['3D_AP40_moderate_strict'] < \
+        table[0.1]['BEV_AP40_moderate_loose']
+    assert '| 0.1 |' in depth_error_ap.format_table(table)

@@ -31,3 +31,16 @@ def test_demo_trains_tests_prints_table_and_draws(tmp_path, capsys):
     pictures = sorted(p.name for p in work_dir.rglob('demo_vis/**/*.png'))
     assert pictures == ['000002.png', '000002_2d.png', '000003.png',
                         '000003_2d.png'], pictures
+
+
+def test_demo_takes_fused_adamw_where_torch_has_it(monkeypatch):
+    demo = load_tool('demo')
+    for supported, fused in ((True, True), (False, None)):
+        monkeypatch.setattr(demo, 'fused_adamw_on_cpu', lambda: supported)
+        cfg = demo.build_cfg(demo.parse_args([]))
+        assert cfg.optim_wrapper.optimizer.get('fused') is fused
+    monkeypatch.setattr(demo, 'fused_adamw_on_cpu', lambda: True)
+    cfg = demo.build_cfg(
+        demo.parse_args(['--cfg-options',
+                         'optim_wrapper.optimizer.fused=False']))
+    assert cfg.optim_wrapper.optimizer.fused is False

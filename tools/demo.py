@@ -16,8 +16,10 @@ import sys
 
 sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
 
+import torch  # noqa: E402
 from mmengine.config import Config, DictAction  # noqa: E402
 from mmengine.runner import Runner  # noqa: E402
+from mmengine.utils import digit_version  # noqa: E402
 
 DEMO_CONFIG = 'projects/MonoDGP/configs/monodgp_demo.py'
 METRIC_PREFIX = 'Kitti metric/pred_instances_3d/KITTI/'
@@ -56,8 +58,18 @@ def ensure_demo_data(data_root: str) -> None:
     create_kitti_mono_infos(data_root, data_root, workers=2)
 
 
+def fused_adamw_on_cpu() -> bool:
+    """Whether torch has the fused AdamW kernel for CPU tensors (2.4+)."""
+    return digit_version(torch.__version__) >= digit_version('2.4.0')
+
+
 def build_cfg(args) -> Config:
     cfg = Config.fromfile(args.config)
+    optimizer = cfg.optim_wrapper.optimizer
+    if optimizer.type == 'AdamW' and fused_adamw_on_cpu():
+        # one kernel instead of a loop over ~330 tensors: ~30 ms of a
+        # ~1 s CPU step (the config itself stays valid for torch < 2.4)
+        optimizer.setdefault('fused', True)
     root = args.data_root.rstrip('/') + '/'
     for loader in ('train_dataloader', 'test_dataloader'):
         cfg[loader].dataset.data_root = root

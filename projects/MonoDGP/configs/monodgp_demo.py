@@ -121,7 +121,8 @@ test_dataloader = val_dataloader
 val_evaluator = dict(ann_file=data_root + 'kitti_infos_val.pkl')
 test_evaluator = val_evaluator
 
-max_epochs = 18  # official: 250
+max_epochs = 16  # official: 250 (18 scored ~3 AP more, but took 17-19
+# minutes on 2 cores)
 train_cfg = dict(max_epochs=max_epochs, val_interval=max_epochs)
 optim_wrapper = dict(optimizer=dict(lr=2e-3))  # official: 2e-4
 warmup_epochs = 2  # linear warm-up, 100 iterations (official: none)

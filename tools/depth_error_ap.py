@@ -1,0 +1,161 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""How much Car AP a given depth error costs, on a converted val split.
+
+    python tools/depth_error_ap.py
+        [--ann-file data/demo_kitti/kitti_infos_val.pkl]
+        [--sigmas 0.02 0.03 0.05 0.077 0.1] [--seeds 3]
+
+Takes every labelled Car of the split as a prediction, moves it along its
+viewing ray by a factor ``exp(sigma * N(0, 1))`` (a relative depth error
+only: its projected centre, 2D box, dimensions and yaw stay exact), gives
+it a random score and evaluates with mmdet3d's ``KittiMetric``. Prints a
+markdown table of Car BEV / 3D AP40 moderate at IoU 0.5 and 0.7 per sigma
+(mean over seeds): the depth precision a detector needs for a target AP.
+A model's own error to compare with is the standard deviation of
+``log(z_pred / z_gt)`` over its matched cars.
+"""
+import argparse
+import os.path as osp
+import sys
+from typing import Dict, List, Sequence
+
+import numpy as np
+
+sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+
+CLASSES = ['Pedestrian', 'Cyclist', 'Car']  # mmdet3d's KITTI order
+PREFIX = 'pred_instances_3d/KITTI/Car_'
+COLUMNS = (('BEV AP40 @0.5', 'BEV_AP40_moderate_loose'),
+           ('3D AP40 @0.5', '3D_AP40_moderate_loose'),
+           ('BEV AP40 @0.7', 'BEV_AP40_moderate_strict'),
+           ('3D AP40 @0.7', '3D_AP40_moderate_strict'))
+DEFAULT_SIGMAS = (0.02, 0.03, 0.05, 0.077, 0.1)
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument(
+        '--ann-file', default='data/demo_kitti/kitti_infos_val.pkl')
+    parser.add_argument(
+        '--sigmas', type=float, nargs='+', default=list(DEFAULT_SIGMAS),
+        help='relative depth errors (sd of log z), each > 0')
+    parser.add_argument('--seeds', type=int, default=3)
+    args = parser.parse_args(argv)
+    if min(args.sigmas) <= 0:
+        # exact copies of yawed boxes are not always IoU 1 in mmdet3d's
+        # rotated-IoU kernel (mmdet3d #2839), so sigma 0 would not give 100
+        parser.error('--sigmas must be > 0')
+    return args
+
+
+def move_along_rays(boxes: np.ndarray, factors: np.ndarray) -> np.ndarray:
+    """Scales the distance of camera boxes from the camera, keeping where
+    their gravity centres project.
+
+    Args:
+        boxes (np.ndarray): KITTI camera boxes (x, y, z of the bottom
+            centre, l, h, w, ry), shape (N, 7).
+        factors (np.ndarray): Depth factors, shape (N,).
+
+    Returns:
+        np.ndarray: The moved boxes, shape (N, 7).
+    """
+    moved = boxes.copy()
+    half_height = np.stack(
+        [np.zeros(len(boxes)), boxes[:, 4] / 2, np.zeros(len(boxes))], 1)
+    gravity = boxes[:, :3] - half_height  # camera y points down
+    moved[:, :3] = gravity * factors[:, None] + half_height
+    return moved
+
+
+def noisy_car_predictions(infos: Sequence[dict], sigma: float,
+                          rng: np.random.Generator) -> List[dict]:
+    """``KittiMetric`` inputs: each frame's Cars with a depth error.
+
+    Args:
+        infos (Sequence[dict]): mmdet3d KITTI ``data_list`` entries.
+        sigma (float): Standard deviation of the log depth factor.
+        rng (np.random.Generator): Source of the errors and scores.
+
+    Returns:
+        list[dict]: One result dict per frame.
+    """
+    import torch
+    from mmdet3d.structures import CameraInstance3DBoxes
+    from mmengine.structures import InstanceData
+    car = CLASSES.index('Car')
+    results = []
+    for idx, info in enumerate(infos):
+        cars = [i for i in info['instances'] if i['bbox_label'] == car]
+        boxes = np.array([i['bbox_3d'] for i in cars],
+                         np.float64).reshape(-1, 7)
+        boxes = move_along_rays(
+            boxes, np.exp(sigma * rng.standard_normal(len(boxes))))
+        scores = torch.from_numpy(rng.uniform(0.1, 1.0, len(boxes))).float()
+        labels = torch.full((len(boxes), ), car, dtype=torch.long)
+        bboxes = torch.tensor([i['bbox'] for i in cars],
+                              dtype=torch.float32).reshape(-1, 4)
+        results.append(
+            dict(
+                pred_instances_3d=InstanceData(
+                    bboxes_3d=CameraInstance3DBoxes(
+                        torch.from_numpy(boxes).float()),
+                    scores_3d=scores,
+                    labels_3d=labels),
+                pred_instances=InstanceData(
+                    bboxes=bboxes, scores=scores, labels=labels),
+                sample_idx=idx))
+    return results
+
+
+def depth_error_ap(ann_file: str, sigmas: Sequence[float],
+                   seeds: int) -> Dict[float, Dict[str, float]]:
+    """Car AP40 moderate per sigma, averaged over ``seeds`` draws.
+
+    Returns:
+        dict: ``{sigma: {metric key suffix: AP}}`` with the suffixes of
+        :data:`COLUMNS`.
+    """
+    from mmdet3d.evaluation import KittiMetric
+    from mmengine.fileio import load
+
+    import projects.MonoDGP.monodgp  # noqa: F401  (CPU rotated IoU)
+    infos = load(ann_file)['data_list']
+    table = {}
+    for sigma in sigmas:
+        runs = []
+        for seed in range(seeds):
+            metric = KittiMetric(ann_file=ann_file, metric='bbox')
+            metric.dataset_meta = dict(classes=CLASSES)
+            res = metric.compute_metrics(
+                noisy_car_predictions(infos, sigma,
+                                      np.random.default_rng(seed)))
+            runs.append([res[PREFIX + key] for _, key in COLUMNS])
+        table[sigma] = dict(
+            zip([key for _, key in COLUMNS], np.mean(runs, 0).tolist()))
+    return table
+
+
+def format_table(table: Dict[float, Dict[str, float]]) -> str:
+    head = '| depth error (sd of log z) | ' + ' | '.join(
+        name for name, _ in COLUMNS) + ' |'
+    rows = [head, '|' + '---|' * (len(COLUMNS) + 1)]
+    for sigma, values in table.items():
+        rows.append(f'| {sigma:g} | ' + ' | '.join(
+            f'{values[key]:.2f}' for _, key in COLUMNS) + ' |')
+    return '\n'.join(rows)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    if not osp.isfile(args.ann_file):
+        raise SystemExit(f'{args.ann_file}: no such info file (create the '
+                         'demo data with tools/create_demo_data.py)')
+    table = depth_error_ap(args.ann_file, args.sigmas, args.seeds)
+    print(f'Car AP40 moderate of {args.ann_file} ground truth with a '
+          f'relative depth error, mean of {args.seeds} draws:')
+    print(format_table(table))
+
+
+if __name__ == '__main__':
+    main()
