@@ -9,7 +9,6 @@ from mmdet3d.evaluation import KittiMetric
 from mmdet3d.structures import CameraInstance3DBoxes
 from mmengine.fileio import load
 from mmengine.registry import DefaultScope
-from mmengine.structures import InstanceData
 
 from model_utils import load_tool, make_demo_set
 import projects.MonoDGP.monodgp  # noqa: F401  (registers, CPU IoU)
@@ -75,6 +74,7 @@ def test_dataset_loads_demo_frames(demo_root):
 
 def ground_truth_predictions(infos, perturb):
     """KittiMetric inputs: each frame's label_2 boxes as predictions."""
+    as_result = load_tool('depth_error_ap').instances_as_result
     gen = np.random.default_rng(0)
     results = []
     for idx, info in enumerate(infos):
@@ -84,19 +84,7 @@ def ground_truth_predictions(infos, perturb):
         if perturb:
             boxes[:, :3] += gen.uniform(-SHIFT_M, SHIFT_M, (len(boxes), 3))
             boxes[:, 6] += SHIFT_RAD
-        labels = torch.tensor([i['bbox_label'] for i in inst],
-                              dtype=torch.long)
-        scores = torch.ones(len(inst))
-        pred_3d = InstanceData(
-            bboxes_3d=CameraInstance3DBoxes(torch.from_numpy(boxes)),
-            scores_3d=scores, labels_3d=labels)
-        pred_2d = InstanceData(
-            bboxes=torch.tensor([i['bbox'] for i in inst],
-                                dtype=torch.float32).reshape(-1, 4),
-            scores=scores, labels=labels)
-        results.append(
-            dict(pred_instances_3d=pred_3d, pred_instances=pred_2d,
-                 sample_idx=idx))
+        results.append(as_result(inst, boxes, np.ones(len(inst)), idx))
     return results
 
 

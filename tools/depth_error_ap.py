@@ -68,6 +68,41 @@ def move_along_rays(boxes: np.ndarray, factors: np.ndarray) -> np.ndarray:
     return moved
 
 
+def instances_as_result(instances: Sequence[dict], boxes_3d: np.ndarray,
+                        scores: np.ndarray, sample_idx: int) -> dict:
+    """One frame's ``KittiMetric`` input made of labelled instances.
+
+    Args:
+        instances (Sequence[dict]): mmdet3d info ``instances`` entries,
+            whose ``bbox`` and ``bbox_label`` become the 2D boxes and
+            labels.
+        boxes_3d (np.ndarray): Their (possibly altered) camera boxes,
+            shape (N, 7).
+        scores (np.ndarray): Their scores, shape (N,).
+        sample_idx (int): Position of the frame in the info file.
+
+    Returns:
+        dict: ``pred_instances_3d``, ``pred_instances`` and ``sample_idx``.
+    """
+    import torch
+    from mmdet3d.structures import CameraInstance3DBoxes
+    from mmengine.structures import InstanceData
+    labels = torch.tensor([i['bbox_label'] for i in instances],
+                          dtype=torch.long)
+    scores = torch.as_tensor(scores, dtype=torch.float32)
+    bboxes = torch.tensor([i['bbox'] for i in instances],
+                          dtype=torch.float32).reshape(-1, 4)
+    boxes_3d = torch.as_tensor(boxes_3d, dtype=torch.float32).reshape(-1, 7)
+    return dict(
+        pred_instances_3d=InstanceData(
+            bboxes_3d=CameraInstance3DBoxes(boxes_3d),
+            scores_3d=scores,
+            labels_3d=labels),
+        pred_instances=InstanceData(
+            bboxes=bboxes, scores=scores, labels=labels),
+        sample_idx=sample_idx)
+
+
 def noisy_car_predictions(infos: Sequence[dict], sigma: float,
                           rng: np.random.Generator) -> List[dict]:
     """``KittiMetric`` inputs: each frame's Cars with a depth error.
@@ -80,9 +115,6 @@ def noisy_car_predictions(infos: Sequence[dict], sigma: float,
     Returns:
         list[dict]: One result dict per frame.
     """
-    import torch
-    from mmdet3d.structures import CameraInstance3DBoxes
-    from mmengine.structures import InstanceData
     car = CLASSES.index('Car')
     results = []
     for idx, info in enumerate(infos):
@@ -91,20 +123,8 @@ def noisy_car_predictions(infos: Sequence[dict], sigma: float,
                          np.float64).reshape(-1, 7)
         boxes = move_along_rays(
             boxes, np.exp(sigma * rng.standard_normal(len(boxes))))
-        scores = torch.from_numpy(rng.uniform(0.1, 1.0, len(boxes))).float()
-        labels = torch.full((len(boxes), ), car, dtype=torch.long)
-        bboxes = torch.tensor([i['bbox'] for i in cars],
-                              dtype=torch.float32).reshape(-1, 4)
-        results.append(
-            dict(
-                pred_instances_3d=InstanceData(
-                    bboxes_3d=CameraInstance3DBoxes(
-                        torch.from_numpy(boxes).float()),
-                    scores_3d=scores,
-                    labels_3d=labels),
-                pred_instances=InstanceData(
-                    bboxes=bboxes, scores=scores, labels=labels),
-                sample_idx=idx))
+        scores = rng.uniform(0.1, 1.0, len(boxes))
+        results.append(instances_as_result(cars, boxes, scores, idx))
     return results
 
 
@@ -121,12 +141,12 @@ def depth_error_ap(ann_file: str, sigmas: Sequence[float],
 
     import projects.MonoDGP.monodgp  # noqa: F401  (CPU rotated IoU)
     infos = load(ann_file)['data_list']
+    metric = KittiMetric(ann_file=ann_file, metric='bbox')
+    metric.dataset_meta = dict(classes=CLASSES)
     table = {}
     for sigma in sigmas:
         runs = []
         for seed in range(seeds):
-            metric = KittiMetric(ann_file=ann_file, metric='bbox')
-            metric.dataset_meta = dict(classes=CLASSES)
             res = metric.compute_metrics(
                 noisy_car_predictions(infos, sigma,
                                       np.random.default_rng(seed)))
