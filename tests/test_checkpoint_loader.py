@@ -1,15 +1,33 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Checkpoints written by mmengine's runner load under torch >= 2.6."""
-import copy
+"""Weights-only checkpoints: ``load_checkpoint_file`` and ``MonoDGPRunner``.
 
+The plugin's checkpoints load without running pickled code, old ones
+(``tests/data/checkpoints/legacy_toy_epoch_1.pth``, written by the release
+before weights-only files: mmengine ``HistoryBuffer``s and numpy arrays)
+still load, new ones load with plain ``torch.load(weights_only=True)``, and
+importing the plugin leaves mmengine's loaders alone.
+"""
+import copy
+import os.path as osp
+from collections import Counter
+
+import numpy as np
 import pytest
 import torch
+from mmengine.logging import HistoryBuffer
 from mmengine.model import BaseModel
 from mmengine.runner import Runner
+from mmengine.runner.checkpoint import CheckpointLoader, load_from_local
 from torch.utils.data import Dataset
 
-import projects.MonoDGP.monodgp  # noqa: F401  registers the loader
-from projects.MonoDGP.monodgp import CheckpointReadError
+from projects.MonoDGP.monodgp import (CheckpointReadError, MonoDGPRunner,
+                                      UnsafeCheckpointError,
+                                      load_checkpoint_file)
+from projects.MonoDGP.monodgp.checkpoint_loader import (from_weights_only,
+                                                        to_weights_only)
+
+DATA = osp.join(osp.dirname(osp.abspath(__file__)), 'data', 'checkpoints')
+LEGACY = osp.join(DATA, 'legacy_toy_epoch_1.pth')
 
 
 class ToyModel(BaseModel):
@@ -36,75 +54,176 @@ class ToyDataset(Dataset):
         return dict(inputs=x, targets=x.sum(0, keepdim=True))
 
 
+class Payload:
+    """Pickles as a call that creates ``path`` when the file is loaded."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, 'w'))
+
+
+def write_malicious(path, marker):
+    """A checkpoint whose pickle would create ``marker`` when loaded."""
+    torch.save(
+        dict(state_dict=ToyModel().state_dict(), meta=dict(x=Payload(marker))),
+        str(path))
+    return str(path)
+
+
 def _runner_cfg(work_dir, max_epochs=2, **kwargs):
     return dict(
         model=ToyModel(),
         work_dir=str(work_dir),
+        # runners of the same second would share one MessageHub
+        experiment_name=str(work_dir),
         train_dataloader=dict(
             dataset=ToyDataset(),
-            sampler=dict(type='DefaultSampler', shuffle=True),
+            sampler=dict(type='ResumableSampler', shuffle=True),
             batch_size=2,
             num_workers=0,
             collate_fn=dict(type='default_collate')),
-        optim_wrapper=dict(optimizer=dict(type='SGD', lr=0.1)),
+        optim_wrapper=dict(optimizer=dict(type='AdamW', lr=0.1)),
         train_cfg=dict(by_epoch=True, max_epochs=max_epochs),
         default_hooks=dict(checkpoint=dict(type='CheckpointHook', interval=1)),
+        custom_hooks=[dict(type='MidEpochResumeHook')],
         randomness=dict(seed=0),
-        default_scope='mmengine',
+        default_scope='mmdet3d',
         **kwargs)
 
 
-def test_torch_default_would_fail(tmp_path):
-    """Guard: the plain torch default really rejects runner checkpoints."""
-    runner = Runner(**_runner_cfg(tmp_path / 'a', max_epochs=1))
+@pytest.fixture(scope='module')
+def trained(tmp_path_factory):
+    """One epoch of MonoDGPRunner: (checkpoint path, trained weights)."""
+    work = tmp_path_factory.mktemp('trained')
+    runner = MonoDGPRunner(**_runner_cfg(work, max_epochs=1))
     runner.train()
-    ckpt = tmp_path / 'a' / 'epoch_1.pth'
+    return str(work / 'epoch_1.pth'), copy.deepcopy(runner.model.state_dict())
+
+
+def test_importing_the_plugin_keeps_mmengine_loaders():
+    assert CheckpointLoader._schemes[''] is load_from_local
+
+
+def test_torch_default_rejects_mmengine_checkpoints(tmp_path):
+    """Guard: plain mmengine under torch >= 2.6 cannot read its own files
+    (mmengine#1655), which is why the plugin writes weights-only ones."""
     if torch.__version__ < '2.6':
         pytest.skip('torch < 2.6 loads full pickles by default')
-    with pytest.raises(Exception, match='[Ww]eights only load failed'):
-        torch.load(str(ckpt))
-
-
-def test_load_from_and_resume(tmp_path):
     runner = Runner(**_runner_cfg(tmp_path / 'a', max_epochs=1))
     runner.train()
-    trained = copy.deepcopy(runner.model.state_dict())
-    ckpt = str(tmp_path / 'a' / 'epoch_1.pth')
+    with pytest.raises(Exception, match='[Ww]eights only load failed'):
+        torch.load(str(tmp_path / 'a' / 'epoch_1.pth'))
 
+
+def test_new_checkpoints_are_weights_only(trained):
+    path, weights = trained
+    assert torch.serialization.get_unsafe_globals_in_checkpoint(path) == []
+    plain = torch.load(path, weights_only=True)
+    for key, value in weights.items():
+        assert torch.equal(plain['state_dict'][key], value)
+    restored = from_weights_only(plain)
+    assert isinstance(restored['message_hub']['log_scalars']['train/loss'],
+                      HistoryBuffer)
+    assert isinstance(restored['meta']['rng_state']['numpy'][1], np.ndarray)
+
+
+def test_weights_only_round_trip_is_exact():
+    buffer = HistoryBuffer([1.5, 2.5], [1, 2], max_length=7)
+    state = dict(
+        buf=buffer,
+        rng=np.random.get_state(),
+        eta=np.float64(3.25),
+        seq=(np.arange(3, dtype=np.int16), [np.uint32(4)]),
+        milestones=Counter({85: 1, 125: 2}))
+    back = from_weights_only(to_weights_only(state))
+    assert back['milestones'] == state['milestones']
+    assert type(back['milestones']) is Counter
+    assert isinstance(back['buf'], HistoryBuffer)
+    np.testing.assert_array_equal(back['buf']._log_history, [1.5, 2.5])
+    np.testing.assert_array_equal(back['buf']._count_history, [1, 2])
+    assert back['buf'].max_length == 7
+    assert back['rng'][0] == 'MT19937' and back['rng'][2:] == state['rng'][2:]
+    assert back['rng'][1].dtype == np.uint32
+    np.testing.assert_array_equal(back['rng'][1], state['rng'][1])
+    assert back['eta'] == 3.25 and type(back['eta']) is float
+    assert back['seq'][0].dtype == np.int16 and back['seq'][1] == [4]
+
+
+def test_load_from_and_resume(tmp_path, trained):
+    ckpt, weights = trained
     # load_from: weights restored, training restarts at epoch 0
-    runner = Runner(**_runner_cfg(tmp_path / 'b', load_from=ckpt))
+    runner = MonoDGPRunner(**_runner_cfg(tmp_path / 'b', load_from=ckpt))
     runner.load_or_resume()
-    for key, value in trained.items():
+    for key, value in weights.items():
         assert torch.equal(runner.model.state_dict()[key], value)
     assert runner.epoch == 0
-
-    # resume: weights, epoch, iteration and optimizer state restored
-    runner = Runner(
+    # resume: weights, epoch, iteration, optimizer state and log history
+    runner = MonoDGPRunner(
         **_runner_cfg(tmp_path / 'c', load_from=ckpt, resume=True))
     runner.load_or_resume()
     assert runner.epoch == 1 and runner.iter == 4
-    for key, value in trained.items():
-        assert torch.equal(runner.model.state_dict()[key], value)
+    assert runner.message_hub.get_scalar('train/loss').data[0].shape == (4, )
     runner.train()
     assert runner.epoch == 2
+
+
+def test_legacy_checkpoint_resumes(tmp_path):
+    """A checkpoint of the previous release (HistoryBuffer, numpy)."""
+    globals_ = torch.serialization.get_unsafe_globals_in_checkpoint(LEGACY)
+    assert 'mmengine.logging.history_buffer.HistoryBuffer' in globals_
+    runner = MonoDGPRunner(
+        **_runner_cfg(tmp_path / 'l', load_from=LEGACY, resume=True))
+    runner.load_or_resume()
+    assert runner.epoch == 1 and runner.iter == 4
+    runner.train()
+    assert runner.epoch == 2
+
+
+def test_malicious_checkpoint_runs_nothing(tmp_path):
+    marker = tmp_path / 'pwned'
+    bad = write_malicious(tmp_path / 'bad.pth', marker)
+    with pytest.raises(UnsafeCheckpointError,
+                       match=r'bad\.pth.*open.*--trust-checkpoint'):
+        load_checkpoint_file(bad)
+    runner = MonoDGPRunner(**_runner_cfg(tmp_path / 'r', load_from=bad))
+    with pytest.raises(UnsafeCheckpointError, match=r'bad\.pth'):
+        runner.load_or_resume()
+    assert not marker.exists()
+    # the explicit flag reads a trusted file with the full pickle
+    with pytest.warns(UserWarning, match='full pickle'):
+        load_checkpoint_file(bad, trusted=True)
+    assert marker.exists()
+
+
+def test_restricted_getattr_refuses_other_attributes(tmp_path):
+
+    class Fetch:
+
+        def __reduce__(self):
+            return (getattr, (HistoryBuffer, 'update'))
+
+    path = tmp_path / 'getattr.pth'
+    torch.save(dict(x=Fetch()), str(path))
+    with pytest.raises(UnsafeCheckpointError, match='builtins.getattr'):
+        load_checkpoint_file(str(path))
 
 
 @pytest.mark.parametrize('content', [b'', b'not a checkpoint at all'])
 def test_unreadable_checkpoint_names_file(tmp_path, content):
     bad = tmp_path / 'broken.pth'
     bad.write_bytes(content)
-    runner = Runner(**_runner_cfg(tmp_path / 'd', load_from=str(bad)))
+    runner = MonoDGPRunner(**_runner_cfg(tmp_path / 'd', load_from=str(bad)))
     with pytest.raises(CheckpointReadError, match='broken.pth'):
         runner.load_or_resume()
 
 
-def test_truncated_checkpoint_names_file(tmp_path):
-    runner = Runner(**_runner_cfg(tmp_path / 'a', max_epochs=1))
-    runner.train()
-    data = (tmp_path / 'a' / 'epoch_1.pth').read_bytes()
+def test_truncated_checkpoint_names_file(tmp_path, trained):
+    data = open(trained[0], 'rb').read()
     cut = tmp_path / 'cut.pth'
     cut.write_bytes(data[:len(data) // 2])
-    runner = Runner(
+    runner = MonoDGPRunner(
         **_runner_cfg(tmp_path / 'e', load_from=str(cut), resume=True))
     with pytest.raises(CheckpointReadError, match='cut.pth'):
         runner.load_or_resume()

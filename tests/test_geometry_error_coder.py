@@ -113,6 +113,20 @@ def test_box6d_round_trip_and_decode_location():
     assert out['alpha'][0].item() == pytest.approx(math.pi / 2)
 
 
+def test_decoded_sizes_are_never_negative():
+    """A barely trained model can predict negative sizes; they are written
+    as 0 (no box) while y keeps the official h / 2 shift."""
+    coder = build()
+    box6d = torch.tensor([[0.5, 0.5, 0.02, 0.02, 0.03, 0.03]])
+    size_3d = torch.tensor([[-0.4, 1.6, -2.0]])  # (h, w, l)
+    out = coder.decode(box6d, size_3d, torch.tensor([20.]),
+                       torch.zeros(1, 24), torch.tensor(P2), (375, 1242))
+    x, y, z, length, h, w, _ = out['bboxes_3d'][0].tolist()
+    assert (length, h, w) == (0.0, 0.0, pytest.approx(1.6))
+    centre_y = (0.5 * 375 - P2[1][2]) * 20 / P2[1][1] - P2[1][3] / P2[1][1]
+    assert y == pytest.approx(centre_y - 0.4 / 2, abs=1e-4)
+
+
 @pytest.mark.parametrize('input_size', [(384, 128), (1280, 384), (640, 320)])
 def test_inverse_affine_mapping_undoes_the_test_affine(input_size):
     """A 3D box projected with the original camera, mapped to the input by

@@ -21,7 +21,7 @@ from mmengine.structures import InstanceData
 
 from model_utils import load_tool
 from projects.MonoDGP.monodgp.apis import (CalibError, cam2img_from_numbers,
-                                           draw_image_boxes, init_model,
+                                           cli, draw_image_boxes, init_model,
                                            kitti_result_lines, load_cam2img,
                                            parse_calib_file,
                                            write_kitti_result)
@@ -73,15 +73,18 @@ def workdir(tmp_path_factory):
     return root
 
 
-def run_tool(tool, workdir, out, *extra, image=None, calib=None):
-    """Run ``tools/infer.py``'s ``main``; return its exit status."""
+def run_tool(tool, workdir, out, *extra, image=None, calib=None,
+             checkpoint=None, small=True):
+    """Run ``tools/infer.py`` as its command line does; return its exit
+    status."""
     image = image or str(workdir / '000007.png')
     calib_args = ['--calib', calib or str(workdir / 'calib.txt')]
     if extra and extra[0] == '--calib-matrix':
         calib_args = []
-    return tool.main([
+    return cli.run_tool(tool.main, [
         image, *calib_args, '--config', CONFIG, '--checkpoint',
-        str(workdir / 'r18.pth'), '--out-dir', str(out), *extra, *SMALL_ARGS
+        checkpoint or str(workdir / 'r18.pth'), '--out-dir', str(out),
+        *extra, *(SMALL_ARGS if small else [])
     ])
 
 
@@ -145,6 +148,10 @@ def test_calib_cli_matrix(tool):
     ('1 2 3 4 5 6 7 8\n', 'got 8'),
     ('700 0 600 0 700 abc 0 0 1\n', "'abc'"),
     ('-700 0 600 0 700 170 0 0 1\n', 'positive'),
+    # numbers that are no camera: boxes came out at x = -817 m before
+    ('P2: 1 2 3 4 5 6 7 8 9 10 11 12\n', 'last row .* not 0 0 1'),
+    ('700 0 600 0 700 170 0 0 0\n', 'last row .* not 0 0 1'),
+    ('700 0 600 5 700 170 0 0 1\n', r'K\[1, 0\]'),
 ])
 def test_malformed_calib_names_file(tmp_path, text, reason):
     path = tmp_path / 'bad_calib.txt'
@@ -172,6 +179,50 @@ def test_bad_image_names_file(tool, workdir, tmp_path, capsys):
     corrupt.write_bytes(b'\x89PNG\r\n\x1a\n not really')
     assert run_tool(tool, workdir, tmp_path / 'o', image=str(corrupt)) == 2
     assert str(corrupt) in capsys.readouterr().err
+
+
+def test_image_that_does_not_fit_the_calib(tool, workdir, tmp_path, capsys):
+    # KITTI's principal point (609.6, 172.9) far outside a 100x30 image
+    small = tmp_path / 'small.png'
+    cv2.imwrite(str(small), np.zeros((30, 100, 3), np.uint8))
+    assert run_tool(tool, workdir, tmp_path / 'o', image=str(small)) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert 'far outside' in err and '100x30' in err and 'calib.txt' in err
+    # an image twice KITTI's size: the principal point 25 % off its centre
+    big = tmp_path / 'big.png'
+    cv2.imwrite(str(big), np.zeros((750, 2484, 3), np.uint8))
+    with pytest.warns(UserWarning, match=r'\(609\.6, 172\.9\).*2484x750'):
+        assert run_tool(tool, workdir, tmp_path / 'o', '--score-thr', '2',
+                        image=str(big)) == 0
+
+
+def test_checkpoint_must_fit_the_config(tool, workdir, tmp_path, capsys):
+    # the small model's checkpoint with the full model's config, and a
+    # checkpoint of another model (SMOKE-like keys)
+    assert run_tool(tool, workdir, tmp_path / 'o', small=False) == 2
+    err = capsys.readouterr().err
+    assert 'is not a checkpoint of this model' in err
+    assert 'matched by name and shape' in err
+    other = tmp_path / 'smoke.pth'
+    torch.save({'state_dict': {'backbone.base_layer.0.weight':
+                               torch.zeros(16, 3, 7, 7)}}, str(other))
+    assert run_tool(tool, workdir, tmp_path / 'o', checkpoint=str(other)) \
+        == 2
+    assert 'smoke.pth' in capsys.readouterr().err
+    assert not (tmp_path / 'o').exists()
+
+
+def test_truncated_checkpoint_one_line(tool, workdir, tmp_path, capsys):
+    data = (workdir / 'r18.pth').read_bytes()
+    cut = tmp_path / 'cut.pth'
+    cut.write_bytes(data[:len(data) // 3])
+    assert run_tool(tool, workdir, tmp_path / 'o', checkpoint=str(cut)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'cut.pth' in err[0] and 'Traceback' not in err[0]
+    with pytest.raises(Exception, match='cut.pth'):
+        run_tool(tool, workdir, tmp_path / 'o', '--debug',
+                 checkpoint=str(cut))
 
 
 # --------------------------------------------------------------- the tool

@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from projects.MonoDGP.monodgp.apis.cli import run_tool
 from projects.MonoDGP.monodgp.converters import kitti_mono
 from projects.MonoDGP.monodgp.converters.kitti_mono import (
     KittiFormatError, compute_difficulty, create_kitti_mono_infos)
@@ -59,9 +60,8 @@ def _kitti_root(tmp_path, splits=None, test_ids=()):
         Path: The root directory.
     """
     root = tmp_path / 'kitti'
+    # the fixture's training/ holds KITTI's own image 000007 (1242x375)
     shutil.copytree(osp.join(FIXTURE, 'training'), root / 'training')
-    (root / 'training' / 'image_2').mkdir()
-    _write_png(root / 'training' / 'image_2' / '000007.png')
     (root / 'ImageSets').mkdir()
     for split, ids in (splits or {'train': ['000007']}).items():
         (root / 'ImageSets' / f'{split}.txt').write_text(''.join(f'{i}\n'
@@ -380,7 +380,7 @@ def test_kitti_metric_reads_instances(tmp_path):
     assert kitti['occluded'].tolist() == [0, 0, 0, 0, -1, -1]
 
 
-def test_cli_from_other_cwd(tmp_path, monkeypatch):
+def test_cli_from_other_cwd(tmp_path, monkeypatch, capsys):
     root = _kitti_root(tmp_path)
     spec = importlib.util.spec_from_file_location(
         'monodgp_create_data', osp.join(REPO_ROOT, 'tools', 'create_data.py'))
@@ -397,5 +397,8 @@ def test_cli_from_other_cwd(tmp_path, monkeypatch):
     assert _load(out /
                  'kitti_infos_train.pkl')['data_list'][0]['sample_idx'] == 7
     (root / LABEL).write_text('Car 0 0\n')
-    with pytest.raises(SystemExit, match=f'{LABEL}:1: expected 15 fields'):
-        cli.main(['kitti', '--root-path', str(root), '--out-dir', str(out)])
+    status = run_tool(
+        cli.main, ['kitti', '--root-path', str(root), '--out-dir', str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert f'{LABEL}:1: expected 15 fields' in err[0]

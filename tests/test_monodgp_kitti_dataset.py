@@ -21,7 +21,7 @@ from mmengine.config import Config
 from mmengine.registry import init_default_scope
 
 from projects.MonoDGP.monodgp.datasets import (MonoDGPKittiDataset,
-                                               MonoDGPLoadAnnotations3D)
+                                               MonoDGPLoadLabelFields)
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
 DATA_CFG = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs', '_base_',
@@ -172,9 +172,7 @@ def test_cam_instances_switch_and_test_mode(fixture_root):
     dataset = build_dataset(fixture_root, use_label_2d_boxes=False)
     ann = dataset.get_data_info(0)['ann_info']
     np.testing.assert_allclose(ann['gt_bboxes'], expected)
-    loaded = MonoDGPLoadAnnotations3D(
-        with_bbox=True, with_bbox_depth=True)(
-            dict(ann_info=ann))
+    loaded = MonoDGPLoadLabelFields()(dict(ann_info=ann))
     np.testing.assert_array_equal(loaded['truncated'], [0, 0])
     # test mode: mmdet3d's behaviour (cam_instances), empty frames parse
     dataset = build_dataset(fixture_root, test_mode=True)
@@ -231,10 +229,11 @@ def test_dataset_is_passed_to_mixup(fixture_root):
     load = [
         dict(type='MonoDGPLoadImageFromFile'),
         dict(
-            type='MonoDGPLoadAnnotations3D',
+            type='LoadAnnotations3D',
             with_bbox=True,
             with_label=True,
-            with_bbox_depth=True)
+            with_bbox_depth=True),
+        dict(type='MonoDGPLoadLabelFields')
     ]
     pipeline = load + [
         dict(type='MonoDGPRandomFlip3D'),
@@ -295,14 +294,20 @@ def test_demo_data_train_samples_are_consistent(tmp_path):
         for index in range(len(dataset)):
             sample = dataset[index]['data_samples']
             meta, gt3d = sample.metainfo, sample.gt_instances_3d
-            np.testing.assert_allclose(meta['cam2img'], P2, rtol=1e-6)
+            np.testing.assert_allclose(meta['ori_cam2img'], P2, rtol=1e-6)
             flips.add(meta['flip'])
             centres = gt3d.centers_2d.numpy().astype(np.float64)
-            # 3D boxes (original camera) project onto the input centres
-            proj = points_cam2img(gt3d.bboxes_3d.gravity_center.numpy(),
-                                  np.asarray(meta['cam2img']))
+            # 3D boxes (original camera) project onto the original-pixel
+            # centres with the original intrinsics ...
+            gravity = gt3d.bboxes_3d.gravity_center.numpy()
+            proj = points_cam2img(gravity, np.asarray(meta['ori_cam2img']))
             np.testing.assert_allclose(
                 _to_original(centres, meta['trans_mat']), proj, atol=0.05)
+            # ... and onto the input centres with cam2img, the projection
+            # of the packed image (what mmdet3d's visualiser draws with)
+            np.testing.assert_allclose(
+                points_cam2img(gravity, np.asarray(meta['cam2img'])),
+                centres, atol=0.05)
             np.testing.assert_allclose(
                 gt3d.depths.numpy() / meta['crop_scale'],
                 gt3d.bboxes_3d.tensor[:, 2].numpy(),
@@ -311,7 +316,7 @@ def test_demo_data_train_samples_are_consistent(tmp_path):
                 sample.gt_instances.bboxes.numpy().reshape(-1, 2, 2),
                 meta['trans_mat']).reshape(-1, 4)
             u_c = (boxes[:, 0] + boxes[:, 2]) / 2
-            cam = np.asarray(meta['cam2img'])
+            cam = np.asarray(meta['ori_cam2img'])
             alpha = (
                 gt3d.bboxes_3d.tensor[:, 6].numpy() -
                 np.arctan2(u_c - cam[0, 2], cam[0, 0]))

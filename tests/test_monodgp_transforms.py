@@ -163,7 +163,10 @@ def test_affine_test_time_maps_corners_and_scale():
     assert out['img'].shape == (INPUT_H, INPUT_W, 3)
     assert out['img_shape'] == (INPUT_H, INPUT_W)
     assert out['ori_shape'] == (IMG_H, IMG_W)
-    np.testing.assert_allclose(out['cam2img'], P2)  # untouched
+    np.testing.assert_allclose(out['ori_cam2img'], P2)  # the original
+    # cam2img becomes the projection of the warped image
+    np.testing.assert_allclose(out['cam2img'],
+                               np.vstack([mat @ np.asarray(P2)[:3], P2[3]]))
     # a known box: (100, 150) -> (k * 100, 192 + k * (150 - 187.5))
     np.testing.assert_allclose(
         out['gt_bboxes'][0], [
@@ -618,12 +621,17 @@ def test_pack_carries_all_keys():
     assert mask.shape == (INPUT_H, INPUT_W) and mask.any()
     meta = sample.metainfo
     for key in ('trans_mat', 'crop_scale', 'ori_shape', 'img_shape', 'cam2img',
-                'flip', 'sample_idx', 'img_path', 'box_type_3d', 'lidar2cam'):
+                'ori_cam2img', 'flip', 'sample_idx', 'img_path', 'box_type_3d',
+                'lidar2cam'):
         assert key in meta, key
     assert meta['img_shape'] == (INPUT_H, INPUT_W)
     assert meta['ori_shape'] == (IMG_H, IMG_W)
     assert meta['crop_scale'] == 1.0 and meta['flip'] is True
-    np.testing.assert_allclose(meta['cam2img'], P2)
+    np.testing.assert_allclose(meta['ori_cam2img'], P2)
+    np.testing.assert_allclose(
+        np.asarray(meta['cam2img'])[:3],
+        np.asarray(meta['trans_mat'], np.float64) @ np.asarray(P2)[:3],
+        rtol=1e-6)
     moved = sample.to('cpu')
     assert moved.gt_region_mask.shape == (INPUT_H, INPUT_W)
 

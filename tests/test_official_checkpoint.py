@@ -14,12 +14,14 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 from mmdet3d.registry import MODELS
 from mmengine.runner.checkpoint import load_checkpoint
 
 from projects.MonoDGP.monodgp import official_checkpoint as oc
+from projects.MonoDGP.monodgp.apis.cli import run_tool
 from tests.model_utils import model_cfg, set_scope
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
@@ -374,7 +376,9 @@ def test_cli_writes_a_strictly_loadable_checkpoint(tmp_path, model, official,
             epoch=195,
             model_state=official,
             optimizer_state=None,
-            best_result=0.25,
+            # what the official trainer stores: a numpy scalar from its
+            # evaluation (allow-listed by the weights-only loader)
+            best_result=np.float64(22.5),
             best_epoch=195), src)
     subprocess.run([sys.executable, TOOL,
                     str(src), str(dst)],
@@ -387,6 +391,7 @@ def test_cli_writes_a_strictly_loadable_checkpoint(tmp_path, model, official,
     assert set(saved) == {'meta', 'state_dict'}
     meta = saved['meta']
     assert meta['official_epoch'] == 195
+    assert meta['official_best_result'] == 22.5
     assert meta['class_permutation'] == [0, 2, 1]
     assert meta['dataset_meta']['classes'] == list(oc.PLUGIN_CLASSES)
     assert len(meta['dropped_official_keys']) == 27 + 48
@@ -398,6 +403,7 @@ def test_cli_reports_errors(tmp_path, capsys):
     spec = importlib.util.spec_from_file_location('convert_tool', TOOL)
     tool = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tool)
-    with pytest.raises(SystemExit, match=re.escape("'foo.bar'")):
-        tool.main([str(src), str(tmp_path / 'out.pth')])
+    assert run_tool(tool.main, [str(src), str(tmp_path / 'out.pth')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'foo.bar'" in err[0]
     assert not (tmp_path / 'out.pth').exists()

@@ -44,7 +44,7 @@ def draw(sample) -> np.ndarray:
     for box in corners:
         if (box[:, 2] < 0.5).any():
             continue
-        uv = project(box, meta['cam2img'], meta['trans_mat']).astype(int)
+        uv = project(box, meta['ori_cam2img'], meta['trans_mat']).astype(int)
         for a, b in edges:
             cv2.line(img, tuple(uv[a]), tuple(uv[b]), (0, 0, 255), 1)
     return img
@@ -77,7 +77,7 @@ def test_training_pipeline_pictures(demo_dataset, tmp_path):
         # the projected 3D centres are the centres_2d targets, and every
         # target centre lies inside its 2D box and the region mask
         centres = project(gt3d.bboxes_3d.gravity_center.numpy(),
-                          meta['cam2img'], meta['trans_mat'])
+                          meta['ori_cam2img'], meta['trans_mat'])
         assert np.allclose(centres, gt3d.centers_2d.numpy(), atol=0.05)
         boxes = data.gt_instances.bboxes.numpy()
         assert (centres[:, 0] >= boxes[:, 0] - 1e-3).all()

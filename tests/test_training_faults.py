@@ -2,7 +2,8 @@
 """Training faults: non-finite losses, Ctrl-C, mid-epoch resume, bad files.
 
 The default tier trains a toy mmengine model (dropout + random noise in the
-dataset, so resume equality also covers the RNG) through a real ``Runner``;
+dataset, so resume equality also covers the RNG) through the plugin's
+``MonoDGPRunner`` (mmengine's runner with weights-only checkpoints);
 the slow tier resumes the real MonoDGP (ResNet-18, 128x256 synthetic
 images).
 """
@@ -17,10 +18,9 @@ from mmengine.dataset import DefaultSampler
 from mmengine.hooks import Hook
 from mmengine.logging import MessageHub
 from mmengine.model import BaseModel
-from mmengine.runner import Runner
 from torch.utils.data import Dataset
 
-from projects.MonoDGP.monodgp import CheckpointReadError
+from projects.MonoDGP.monodgp import CheckpointReadError, MonoDGPRunner
 from projects.MonoDGP.monodgp.hooks import (CheckpointMatchHook,
                                             ForeignCheckpointError,
                                             InterruptCheckpointHook,
@@ -105,7 +105,7 @@ def make_runner(work_dir, recorder, model=None, sampler='ResumableSampler',
                 batch_size=BATCH, max_epochs=EPOCHS, **kwargs):
     """A Runner of the toy (or given) model; every run starts alike."""
     torch.manual_seed(123)  # model init differs from the seeded run
-    return Runner(
+    return MonoDGPRunner(
         model=model or ToyModel(),
         work_dir=str(work_dir),
         experiment_name=uuid.uuid4().hex,
@@ -232,7 +232,7 @@ def test_ctrl_c_leaves_resumable_checkpoint(tmp_path, reference):
     assert signal.getsignal(signal.SIGINT) is previous
     ckpt = tmp_path / 'interrupted_iter_5.pth'
     assert (tmp_path / 'last_checkpoint').read_text() == str(ckpt)
-    meta = torch.load(ckpt, weights_only=False)['meta']
+    meta = torch.load(ckpt, weights_only=True)['meta']  # no pickled code
     assert (meta['epoch'], meta['iter']) == (0, 5)
     second = Recorder()
     make_runner(tmp_path, second, resume=True).train()  # auto: last_ckpt

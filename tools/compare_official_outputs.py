@@ -259,8 +259,8 @@ def build_plugin_model(config: str = DEFAULT_CONFIG):
 
 
 def load_golden(path: str) -> dict:
-    """Read a golden file onto the CPU."""
-    return torch.load(path, map_location='cpu', weights_only=False)
+    """Read a golden file onto the CPU (tensors and containers only)."""
+    return torch.load(path, map_location='cpu', weights_only=True)
 
 
 def make_data_samples(inputs: dict) -> list:

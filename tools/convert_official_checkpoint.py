@@ -40,6 +40,13 @@ def parse_args(argv=None):
         default=None,
         help='plugin config whose model gives the target keys (default: '
         'projects/MonoDGP/configs/_base_/monodgp_r50.py)')
+    parser.add_argument(
+        '--trust-checkpoint', action='store_true',
+        help='read IN with the full pickle (runs its code): only for files '
+        'you trust')
+    parser.add_argument(
+        '--debug', action='store_true',
+        help='show the traceback of an input error instead of one line')
     return parser.parse_args(argv)
 
 
@@ -63,14 +70,14 @@ def main(argv=None):
     args = parse_args(argv)
     converter = load_converter()
     config = args.config or converter.DEFAULT_CONFIG
-    try:
-        meta = converter.convert_checkpoint(args.src, args.dst, config)
-    except converter.OfficialCheckpointError as e:
-        sys.exit(f'error: {e}')
+    meta = converter.convert_checkpoint(args.src, args.dst, config,
+                                        args.trust_checkpoint)
     print(f'wrote {args.dst} (official epoch {meta["official_epoch"]}, '
           f'{len(meta["dropped_official_keys"])} dead or duplicate official '
           f'keys dropped)')
 
 
 if __name__ == '__main__':
-    main()
+    load_converter()
+    from projects.MonoDGP.monodgp.apis.cli import run_tool
+    sys.exit(run_tool(main))

@@ -49,6 +49,9 @@ def parse_args(argv=None):
     parser.add_argument('--extra-tag', type=str, default='kitti')
     parser.add_argument(
         '--workers', type=int, default=4, help='number of threads to be used')
+    parser.add_argument(
+        '--debug', action='store_true',
+        help='show the traceback of an input error instead of one line')
     return parser.parse_args(argv)
 
 
@@ -71,15 +74,14 @@ def main(argv=None):
     """
     args = parse_args(argv)
     converter = load_converter()
-    try:
-        converter.create_kitti_mono_infos(
-            root_path=args.root_path,
-            out_dir=args.out_dir,
-            pkl_prefix=args.extra_tag,
-            workers=args.workers)
-    except converter.KittiFormatError as e:
-        sys.exit(f'error: {e}')
+    return converter.create_kitti_mono_infos(
+        root_path=args.root_path,
+        out_dir=args.out_dir,
+        pkl_prefix=args.extra_tag,
+        workers=args.workers)
 
 
 if __name__ == '__main__':
-    main()
+    load_converter()
+    from projects.MonoDGP.monodgp.apis.cli import run_tool
+    sys.exit(run_tool(main))

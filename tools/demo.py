@@ -3,7 +3,7 @@
 
     python tools/demo.py [--data-root data/demo_kitti] [--work-dir DIR]
         [--config projects/MonoDGP/configs/monodgp_demo.py]
-        [--cfg-options k=v ...]
+        [--cfg-options k=v ...] [--debug]
 
 Creates the demo data if missing, trains ``monodgp_demo.py`` with mmengine's
 runner, evaluates the final weights with mmdet3d's ``KittiMetric`` on the
@@ -18,8 +18,11 @@ sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
 
 import torch  # noqa: E402
 from mmengine.config import Config, DictAction  # noqa: E402
-from mmengine.runner import Runner  # noqa: E402
 from mmengine.utils import digit_version  # noqa: E402
+
+from projects.MonoDGP.monodgp import MonoDGPRunner  # noqa: E402
+from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
+    add_debug_argument, run_tool)
 
 DEMO_CONFIG = 'projects/MonoDGP/configs/monodgp_demo.py'
 METRIC_PREFIX = 'Kitti metric/pred_instances_3d/KITTI/'
@@ -42,6 +45,7 @@ def parse_args(argv=None):
     parser.add_argument('--vis-interval', type=int, default=10,
                         help='draw every N-th val image')
     parser.add_argument('--cfg-options', nargs='+', action=DictAction)
+    add_debug_argument(parser)
     return parser.parse_args(argv)
 
 
@@ -76,7 +80,8 @@ def build_cfg(args) -> Config:
     cfg.test_evaluator.ann_file = root + 'kitti_infos_val.pkl'
     cfg.default_hooks.visualization = dict(
         type='Det3DVisualizationHook', draw=True, vis_task='mono_det',
-        interval=args.vis_interval, score_thr=0.2, test_out_dir='demo_vis')
+        interval=args.vis_interval, score_thr=0.0, test_out_dir='demo_vis')
+    # (the model's own class-probability threshold decides what is drawn)
     # the final test evaluates the same last weights; a validation after
     # the last epoch (mmengine always runs one) would repeat it (and
     # mmdet3d 1.4's hook crashes in validation on a frame without
@@ -100,7 +105,7 @@ def format_table(metrics: dict) -> str:
 def main(argv=None) -> dict:
     args = parse_args(argv)
     ensure_demo_data(args.data_root)
-    runner = Runner.from_cfg(build_cfg(args))
+    runner = MonoDGPRunner.from_cfg(build_cfg(args))
     runner.train()
     metrics = runner.test()
     print(format_table(metrics))
@@ -108,4 +113,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(run_tool(main))

@@ -169,8 +169,9 @@ def format_table(table: Dict[float, Dict[str, float]]) -> str:
 def main(argv=None):
     args = parse_args(argv)
     if not osp.isfile(args.ann_file):
-        raise SystemExit(f'{args.ann_file}: no such info file (create the '
-                         'demo data with tools/create_demo_data.py)')
+        raise FileNotFoundError(
+            f'{args.ann_file}: no such info file (create the demo data with '
+            'tools/create_demo_data.py)')
     table = depth_error_ap(args.ann_file, args.sigmas, args.seeds)
     print(f'Car AP40 moderate of {args.ann_file} ground truth with a '
           f'relative depth error, mean of {args.seeds} draws:')
@@ -178,4 +179,5 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    main()
+    from projects.MonoDGP.monodgp.apis.cli import run_tool
+    sys.exit(run_tool(main))

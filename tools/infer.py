@@ -2,8 +2,8 @@
 """Detect 3D objects in one image with a MonoDGP checkpoint.
 
     python tools/infer.py IMAGE --calib CALIB --config CONFIG \
-        --checkpoint CKPT --out-dir DIR [--score-thr 0.2] [--device cpu] \
-        [--cfg-options model.backbone.depth=18 ...]
+        --checkpoint CKPT --out-dir DIR [--score-thr T] [--device cpu] \
+        [--trust-checkpoint] [--cfg-options model.backbone.depth=18 ...]
     python tools/infer.py IMAGE --calib-matrix FX 0 CX 0 FY CY 0 0 1 ...
 
 CALIB is a KITTI calib file (its ``P2`` line) or a text file with a 3x3 or
@@ -16,7 +16,15 @@ on the command line instead. Writes into DIR:
 - ``{stem}_3d.png``: the image with the projected 3D boxes and scores;
 - ``{stem}_bev.png``: the boxes seen from above (15 px per metre).
 
-Exit status 2 for a bad calib, a bad image or a missing checkpoint.
+``--score-thr T`` keeps the detections whose class probability is at least
+T (the model's own threshold, ``model.test_cfg.score_thr``: the official
+0.2 unless the config says otherwise), as ``tools/test.py --score-thr``.
+The score written and drawn is the official ranking score, class
+probability x exp(-log sigma) of the depth, which can exceed 1.
+
+The checkpoint must give every weight of the config's model. Bad input (a
+calib that cannot be a camera, a bad image, a missing, unsafe or foreign
+checkpoint) ends with one line and exit status 2 (``--debug``: traceback).
 """
 import argparse
 import os
@@ -31,7 +39,6 @@ from mmengine.config import DictAction  # noqa: E402
 
 DEFAULT_CONFIG = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs',
                           'monodgp_kitti.py')
-EXIT_BAD_INPUT = 2
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -43,6 +50,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     Returns:
         argparse.Namespace: Parsed arguments.
     """
+    from projects.MonoDGP.monodgp.apis.cli import add_debug_argument
     parser = argparse.ArgumentParser(
         description='MonoDGP inference on one image')
     parser.add_argument('image', help='image file')
@@ -59,45 +67,46 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='checkpoint file')
     parser.add_argument('--out-dir', required=True, help='output folder')
     parser.add_argument(
-        '--score-thr', type=float, default=0.2,
-        help='class-probability threshold, as the official (default 0.2)')
+        '--score-thr', type=float, default=None,
+        help='keep detections with a class probability >= this (default: '
+        'the model\'s own threshold, officially 0.2)')
     parser.add_argument('--device', default='cpu', help='torch device')
+    parser.add_argument(
+        '--trust-checkpoint', action='store_true',
+        help='read the checkpoint with the full pickle (runs its code): '
+        'only for files you trust')
     parser.add_argument('--cfg-options', nargs='+', action=DictAction,
                         help='override config keys, e.g. '
                         'model.backbone.depth=18')
+    add_debug_argument(parser)
     return parser.parse_args(argv)
 
 
-def main(argv=None) -> int:
+def main(argv=None) -> dict:
     """Run the tool.
 
     Args:
         argv (list[str], optional): Arguments; defaults to ``sys.argv``.
 
     Returns:
-        int: Exit status.
+        dict: What :func:`infer_and_save` returns.
     """
     args = parse_args(argv)
-    from projects.MonoDGP.monodgp.apis import (CalibError, ImageLoadError,
-                                               infer_and_save, init_model,
+    from projects.MonoDGP.monodgp.apis import (infer_and_save, init_model,
                                                load_cam2img, read_image)
-    try:
-        cam2img = load_cam2img(args.calib, args.calib_matrix)
-        read_image(args.image)  # fail before building the model
-        if not osp.isfile(args.checkpoint):
-            raise FileNotFoundError(
-                f'Checkpoint {args.checkpoint!r} does not exist')
-        model = init_model(args.config, args.checkpoint, args.device,
-                           args.cfg_options, args.score_thr)
-        out = infer_and_save(model, args.image, cam2img, args.out_dir)
-    except (CalibError, ImageLoadError, FileNotFoundError) as err:
-        print(f'error: {err}', file=sys.stderr)
-        return EXIT_BAD_INPUT
+    cam2img = load_cam2img(args.calib, args.calib_matrix)
+    read_image(args.image)  # fail before building the model
+    model = init_model(args.config, args.checkpoint, args.device,
+                       args.cfg_options, args.score_thr,
+                       args.trust_checkpoint)
+    out = infer_and_save(model, args.image, cam2img, args.out_dir,
+                         args.calib or '--calib-matrix')
     print(f'{len(out["lines"])} detection(s) in {args.image}')
     for key in ('txt', 'image', 'bev'):
         print(f'{key}: {out[key]}')
-    return 0
+    return out
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    from projects.MonoDGP.monodgp.apis.cli import run_tool
+    sys.exit(run_tool(main))

@@ -3,7 +3,7 @@
 
     python tools/overfit.py --data-root DIR [--frames ID ...] [--iters 1000]
         [--repeat 41] [--config CFG] [--work-dir DIR] [--pretrained]
-        [--cfg-options k=v ...]
+        [--cfg-options k=v ...] [--debug]
 
 A check for a data set or a change: trained without augmentation on the
 given frames of a converted KITTI-format folder, the model should reach
@@ -28,7 +28,10 @@ sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
 
 from mmengine.config import Config, DictAction  # noqa: E402
 from mmengine.fileio import dump, load  # noqa: E402
-from mmengine.runner import Runner  # noqa: E402
+
+from projects.MonoDGP.monodgp import MonoDGPRunner  # noqa: E402
+from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
+    add_debug_argument, run_tool)
 
 DEFAULT_CONFIG = 'projects/MonoDGP/configs/monodgp_demo.py'
 #: Train-time transforms removed for overfitting (random augmentation).
@@ -56,6 +59,7 @@ def parse_args(argv=None):
     parser.add_argument('--pretrained', action='store_true',
                         help='keep the config\'s pretrained backbone')
     parser.add_argument('--cfg-options', nargs='+', action=DictAction)
+    add_debug_argument(parser)
     return parser.parse_args(argv)
 
 
@@ -132,7 +136,7 @@ def main(argv=None) -> dict:
     os.makedirs(args.work_dir, exist_ok=True)
     ann_file = osp.abspath(osp.join(args.work_dir, 'overfit_infos.pkl'))
     dump(select_infos(args.data_root, args.frames, args.repeat), ann_file)
-    runner = Runner.from_cfg(build_cfg(args, ann_file))
+    runner = MonoDGPRunner.from_cfg(build_cfg(args, ann_file))
     runner.train()
     metrics = runner.test()
     for key in sorted(metrics):
@@ -142,4 +146,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(run_tool(main))

@@ -1,6 +1,9 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Config loading and runner building shared by tools/train.py and
-tools/test.py (mmdet3d's tools repeat this code in each script)."""
+tools/test.py (mmdet3d's tools repeat this code in each script).
+
+Both tools build ``MonoDGPRunner`` (weights-only checkpoints) for every
+config that does not name its own ``runner_type``, the peer models' too."""
 import datetime
 import os.path as osp
 
@@ -8,18 +11,20 @@ import torch
 import torch.distributed as torch_dist
 from mmengine.config import Config
 from mmengine.registry import RUNNERS
-from mmengine.runner import Runner
 
 __all__ = ['load_cfg', 'build_runner', 'setup_cpu_distributed']
 
 
 def load_cfg(args) -> Config:
-    """``args.config`` with ``--launcher``, ``--cfg-options`` and
-    ``--work-dir`` applied (default work dir: ``./work_dirs/<config>``)."""
+    """``args.config`` with ``--launcher``, ``--cfg-options``,
+    ``--trust-checkpoint`` and ``--work-dir`` applied (default work dir:
+    ``./work_dirs/<config>``)."""
     cfg = Config.fromfile(args.config)
     cfg.launcher = args.launcher
     if args.cfg_options is not None:
         cfg.merge_from_dict(args.cfg_options)
+    if getattr(args, 'trust_checkpoint', False):
+        cfg.trust_checkpoint = True
     if args.work_dir is not None:
         cfg.work_dir = args.work_dir
     elif cfg.get('work_dir', None) is None:
@@ -62,8 +67,9 @@ def setup_cpu_distributed(cfg: Config) -> None:
 
 
 def build_runner(cfg: Config):
-    """mmengine's ``Runner``, or the config's ``runner_type``."""
+    """``MonoDGPRunner``, or the config's ``runner_type``."""
+    from projects.MonoDGP.monodgp import MonoDGPRunner
     setup_cpu_distributed(cfg)
     if 'runner_type' not in cfg:
-        return Runner.from_cfg(cfg)
+        return MonoDGPRunner.from_cfg(cfg)
     return RUNNERS.build(cfg)

@@ -2,8 +2,11 @@
 """Train a detector with mmengine's runner (mirrors mmdet3d's tools/train.py).
 
     python tools/train.py CONFIG [--work-dir DIR] [--resume [CKPT]] [--amp]
-        [--auto-scale-lr] [--sync-bn {none,torch,mmcv}]
+        [--auto-scale-lr] [--sync-bn {none,torch,mmcv}] [--trust-checkpoint]
         [--cfg-options k=v ...] [--launcher {none,pytorch,slurm,mpi}]
+        [--debug]
+
+Bad input (config, checkpoint, data) ends with one line and exit status 2.
 """
 import argparse
 import logging
@@ -15,8 +18,13 @@ import sys
 # be importable even without an installed copy
 sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
 
+import torch  # noqa: E402
 from mmengine.config import Config, DictAction  # noqa: E402
 from mmengine.logging import print_log  # noqa: E402
+
+from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
+    add_debug_argument, run_tool)
+from projects.MonoDGP.monodgp.errors import InputError  # noqa: E402
 from tools.runner_utils import build_runner, load_cfg  # noqa: E402
 
 
@@ -37,12 +45,17 @@ def parse_args(argv=None):
         help='resume from CKPT, or from the latest checkpoint of the work '
         'dir when no CKPT is given')
     parser.add_argument(
+        '--trust-checkpoint', action='store_true',
+        help='read load_from / resume checkpoints with the full pickle '
+        '(runs their code): only for files you trust')
+    parser.add_argument(
         '--cfg-options', nargs='+', action=DictAction,
         help='override config settings, key=value')
     parser.add_argument(
         '--launcher', choices=['none', 'pytorch', 'slurm', 'mpi'],
         default='none', help='job launcher')
     parser.add_argument('--local_rank', '--local-rank', type=int, default=0)
+    add_debug_argument(parser)
     args = parser.parse_args(argv)
     if 'LOCAL_RANK' not in os.environ:
         os.environ['LOCAL_RANK'] = str(args.local_rank)
@@ -52,6 +65,10 @@ def parse_args(argv=None):
 def build_cfg(args) -> Config:
     """The config with the command-line switches applied."""
     cfg = load_cfg(args)
+    if args.amp and not torch.cuda.is_available():
+        raise InputError(
+            '--amp needs a CUDA device: mmengine 0.10\'s AmpOptimWrapper has '
+            'no CPU path')
     if args.amp:
         optim_type = cfg.optim_wrapper.get('type', 'OptimWrapper')
         if optim_type == 'AmpOptimWrapper':
@@ -90,4 +107,4 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(run_tool(main))

@@ -14,15 +14,20 @@ num_groups = 3  # official: 11 (550 queries make the decoder's self-attention
 # 13x dearer on CPU)
 class_names = ['Pedestrian', 'Cyclist', 'Car']
 train_classes = ['Car']  # as official (its writelist)
+gt_keys = [
+    'gt_bboxes', 'gt_bboxes_labels', 'gt_bboxes_3d', 'gt_labels_3d',
+    'centers_2d', 'depths'
+]
 load_pipeline = [
     dict(type='MonoDGPLoadImageFromFile'),
     dict(
-        type='MonoDGPLoadAnnotations3D',
+        type='LoadAnnotations3D',
         with_bbox=True,
         with_label=True,
         with_bbox_3d=True,
         with_label_3d=True,
         with_bbox_depth=True),
+    dict(type='MonoDGPLoadLabelFields'),
 ]
 train_pipeline = [
     *load_pipeline,
@@ -43,16 +48,12 @@ train_pipeline = [
     dict(type='MonoDGPCenterFilter', max_objs=50),
     dict(
         type='PackMonoDGPInputs',
-        keys=[
-            'img', 'gt_bboxes', 'gt_bboxes_labels', 'gt_bboxes_3d',
-            'gt_labels_3d', 'centers_2d', 'depths', 'alphas',
-            'gt_region_mask'
-        ]),
+        keys=['img'] + gt_keys + ['alphas', 'gt_region_mask']),
 ]
-test_pipeline = [
-    dict(type='MonoDGPLoadImageFromFile'),
+test_pipeline = [  # mmdet3d's loader name, as kitti-mono3d-monodgp.py
+    dict(type='LoadImageFromFileMono3D'),
     dict(type='MonoDGPAffineResize', input_size=input_size, random_crop=0.0),
-    dict(type='PackMonoDGPInputs', keys=['img']),
+    dict(type='PackMonoDGPInputs', keys=['img'] + gt_keys),
 ]
 
 # Demo-sized network: every MonoDGP component, narrower and shallower.

@@ -2,15 +2,16 @@
 """MonoDGP (CVPR 2025) as an mmdetection3d 1.4 plugin.
 
 Importing this package registers every component in mmdet3d's registries
-(configs do it with ``custom_imports``), makes mmengine's checkpoint
-loading work under torch >= 2.6, and gives mmdet3d's ``KittiMetric`` a CPU
-rotated IoU where numba sees no CUDA device.
+(configs do it with ``custom_imports``; ``MonoDGPRunner`` reads and writes
+weights-only checkpoints) and gives mmdet3d's ``KittiMetric`` a CPU rotated
+IoU where numba sees no CUDA device.
 """
-from .checkpoint_loader import CheckpointReadError, load_local_checkpoint
+from .checkpoint_loader import (CheckpointReadError, UnsafeCheckpointError,
+                                load_checkpoint_file)
 from .datasets import (Mixup3D, MonoDGPAffineResize, MonoDGPAlphaTarget,
                        MonoDGPCenterFilter, MonoDGPKittiDataset,
-                       MonoDGPLabelFilter, MonoDGPLoadAnnotations3D,
-                       MonoDGPLoadImageFromFile, MonoDGPPhotoMetricDistortion,
+                       MonoDGPLabelFilter, MonoDGPLoadImageFromFile,
+                       MonoDGPLoadLabelFields, MonoDGPPhotoMetricDistortion,
                        MonoDGPRandomFlip3D, MonoDGPRegionMask,
                        MonoDGPWaymoDataset, PackMonoDGPInputs)
 from .depth_predictor import DepthPredictor
@@ -28,24 +29,26 @@ from .match_costs import BoxSidesL1Cost, Center3DL1Cost
 from .monodgp import MonoDGP
 from .monodgp_head import MonoDGPHead
 from .region_seg_head import RegionSegmentationHead
+from .runner import MonoDGPRunner
 
 # KittiMetric BEV/3D AP without CUDA; keeps the GPU kernel where numba
 # sees a device
 install_cpu_rotate_iou()
 
 __all__ = [
-    'CheckpointReadError', 'load_local_checkpoint', 'Mixup3D',
-    'MonoDGPAffineResize', 'MonoDGPAlphaTarget', 'MonoDGPCenterFilter',
-    'MonoDGPKittiDataset', 'MonoDGPLabelFilter', 'MonoDGPLoadAnnotations3D',
-    'MonoDGPLoadImageFromFile', 'MonoDGPPhotoMetricDistortion',
-    'MonoDGPRandomFlip3D', 'MonoDGPRegionMask', 'PackMonoDGPInputs',
-    'MonoDGPWaymoDataset', 'MonoDGPKittiMetric', 'WaymoMonoMetric',
-    'DepthPredictor', 'install_cpu_rotate_iou', 'GeometryErrorCoder',
-    'GroupHungarianAssigner', 'BoxAwareDeformableAttention',
-    'DepthGuidedDecoder3D', 'VisualDecoder2D', 'DepthMapFocalLoss',
-    'DimAwareL1Loss', 'HeadingBinLoss', 'LaplacianDepthLoss',
-    'RegionDiceLoss', 'BoxSidesL1Cost', 'Center3DL1Cost', 'MonoDGP',
-    'MonoDGPHead', 'RegionSegmentationHead', 'CheckpointMatchHook',
+    'CheckpointReadError', 'UnsafeCheckpointError', 'load_checkpoint_file',
+    'Mixup3D', 'MonoDGPAffineResize', 'MonoDGPAlphaTarget',
+    'MonoDGPCenterFilter', 'MonoDGPKittiDataset', 'MonoDGPLabelFilter',
+    'MonoDGPLoadImageFromFile', 'MonoDGPLoadLabelFields',
+    'MonoDGPPhotoMetricDistortion', 'MonoDGPRandomFlip3D',
+    'MonoDGPRegionMask', 'PackMonoDGPInputs', 'MonoDGPWaymoDataset',
+    'MonoDGPKittiMetric', 'WaymoMonoMetric', 'DepthPredictor',
+    'install_cpu_rotate_iou', 'GeometryErrorCoder', 'GroupHungarianAssigner',
+    'BoxAwareDeformableAttention', 'DepthGuidedDecoder3D', 'VisualDecoder2D',
+    'DepthMapFocalLoss', 'DimAwareL1Loss', 'HeadingBinLoss',
+    'LaplacianDepthLoss', 'RegionDiceLoss', 'BoxSidesL1Cost',
+    'Center3DL1Cost', 'MonoDGP', 'MonoDGPHead', 'MonoDGPRunner',
+    'RegionSegmentationHead', 'CheckpointMatchHook',
     'InterruptCheckpointHook', 'MidEpochResumeHook', 'NonFiniteLossHook',
     'ResumableSampler'
 ]

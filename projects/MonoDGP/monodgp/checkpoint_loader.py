@@ -1,59 +1,231 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Local checkpoint loading that works with torch >= 2.6.
+"""Checkpoint files that cannot run code: weights-only loading and saving.
 
-torch 2.6 changed ``torch.load`` to ``weights_only=True`` by default. mmengine
-0.10.7 calls ``torch.load(filename, map_location=...)``, and the checkpoints
-its runner writes hold ``mmengine.logging.HistoryBuffer`` and numpy objects in
-``message_hub``, so ``load_from`` and ``resume`` raise ``UnpicklingError``
-(mmengine#1655). Importing this module (the plugin's ``__init__`` does, and
-every config imports the plugin) re-registers mmengine's loader for local
-paths with the pre-2.6 behaviour and with errors that name the file.
+``torch.load(weights_only=True)`` rebuilds only tensors, containers and the
+globals of an allow-list, so a crafted pickle cannot run code. Two kinds of
+files hold more than that:
 
-NOTE: ``weights_only=False`` runs the pickle, as every torch < 2.6 did: only
-load checkpoints you trust.
+- checkpoints of mmengine 0.10's runner (and of this plugin before it wrote
+  weights-only files) keep ``mmengine.logging.HistoryBuffer`` objects and
+  numpy arrays and scalars in ``message_hub`` and ``meta``;
+- official MonoDGP checkpoints keep a numpy scalar (``best_result``).
+
+:func:`load_checkpoint_file` allow-lists exactly those types
+(:data:`CHECKPOINT_GLOBALS`) for the one call, and raises
+:class:`UnsafeCheckpointError` naming the file and the type for anything
+else. :func:`to_weights_only` turns those objects into tensors and tagged
+dicts before a checkpoint is saved (``MonoDGPRunner``), so that the files
+this plugin writes load with plain ``torch.load`` under torch >= 2.6
+(mmengine's and mmdet3d's own loaders), and :func:`from_weights_only` turns
+them back when a run resumes. Nothing here changes how other code loads
+checkpoints.
 """
+import copy
 import os.path as osp
 import pickle
+import re
+import warnings
 import zipfile
-from typing import Any, Optional
+from typing import Any, Callable, List, Optional, Union
 
+import numpy as np
 import torch
-from mmengine.runner.checkpoint import CheckpointLoader
+from mmengine.logging import HistoryBuffer
 
-__all__ = ['CheckpointReadError', 'load_local_checkpoint']
+from .errors import InputError
+
+__all__ = [
+    'CheckpointReadError', 'UnsafeCheckpointError', 'CHECKPOINT_GLOBALS',
+    'TRUST_HINT', 'load_checkpoint_file', 'to_weights_only',
+    'from_weights_only'
+]
+
+#: How to load a trusted file that needs other types; every tool that reads
+#: a checkpoint has this flag (configs: ``trust_checkpoint = True``).
+TRUST_HINT = ('if you trust this file, load it anyway with '
+              '--trust-checkpoint (it then runs the pickle)')
+#: Tag of a ``HistoryBuffer`` stored as plain data.
+HISTORY_BUFFER_TAG = '__history_buffer__'
+#: Tag of a numpy array stored as a tensor.
+NDARRAY_TAG = '__ndarray__'
+#: The statistics ``HistoryBuffer`` pickles by reference (``getattr`` of
+#: the class): its default statistics methods.
+HISTORY_BUFFER_METHODS = ('min', 'max', 'current', 'mean')
 
 
-class CheckpointReadError(RuntimeError):
+class CheckpointReadError(InputError, RuntimeError):
     """A checkpoint file exists but cannot be read as a torch checkpoint."""
 
 
-@CheckpointLoader.register_scheme(prefixes='', force=True)
-def load_local_checkpoint(filename: str,
-                          map_location: Optional[Any] = None) -> Any:
-    """Load a checkpoint from a local path, as mmengine's default loader.
+class UnsafeCheckpointError(CheckpointReadError):
+    """A checkpoint needs a pickled type outside the allow-list.
+
+    Attributes:
+        filename (str): The file.
+        global_name (str): The first refused type, e.g. ``builtins.open``.
+    """
+
+    def __init__(self, filename: str, global_name: str) -> None:
+        self.filename, self.global_name = filename, global_name
+        super().__init__(
+            f'Refused to load checkpoint {filename}: it needs the pickled '
+            f'type {global_name}, which a weights-only load does not '
+            f'rebuild (it could run code); {TRUST_HINT}')
+
+
+def _history_buffer_method(owner: Any, name: str) -> Callable:
+    """``getattr`` restricted to what ``HistoryBuffer`` pickles: its
+    default statistics methods, looked up on the class."""
+    if owner is HistoryBuffer and name in HISTORY_BUFFER_METHODS:
+        return getattr(HistoryBuffer, name)
+    raise pickle.UnpicklingError(
+        'Unsupported global: GLOBAL builtins.getattr (only the statistics '
+        f'of HistoryBuffer are allowed, not {name!r} of {owner!r})')
+
+
+def _numpy_globals() -> List[Any]:
+    """The numpy globals of pickled numeric arrays and scalars (not object
+    arrays), under the module names numpy 1.x (``numpy.core``) and 2.x
+    (``numpy._core``) write, and the dtype classes they rebuild."""
+    multiarray = np.core.multiarray
+    out = [(np.ndarray, 'numpy.ndarray'), (np.dtype, 'numpy.dtype')]
+    for module in ('numpy.core.multiarray', 'numpy._core.multiarray'):
+        out += [(multiarray._reconstruct, f'{module}._reconstruct'),
+                (multiarray.scalar, f'{module}.scalar')]
+    dtype_classes = {
+        type(np.dtype(code))
+        for code in np.typecodes['All'] if code not in 'OVMm'
+    }
+    return out + sorted(dtype_classes - {np.dtype}, key=str)
+
+
+#: Everything a weights-only load of mmengine's, this plugin's and the
+#: official checkpoints needs besides torch's own allow-list.
+CHECKPOINT_GLOBALS = [
+    (HistoryBuffer, 'mmengine.logging.history_buffer.HistoryBuffer'),
+    (_history_buffer_method, 'builtins.getattr'),
+] + _numpy_globals()
+
+#: What torch names when a weights-only load meets a type it may not build.
+_REFUSED_TYPE = re.compile(r'Unsupported global: GLOBAL ([\w.]+)|'
+                           r"but got <class '([\w.]+)'>")
+#: The line of torch's weights-only message that says what failed.
+_WEIGHTS_ONLY_REASON = re.compile(r'WeightsUnpickler error: *\n*(.+)')
+_READ_ERRORS = (EOFError, OSError, RuntimeError, pickle.UnpicklingError,
+                zipfile.BadZipFile, ValueError, AttributeError, TypeError)
+
+
+def load_checkpoint_file(filename: str,
+                         map_location: Optional[Union[str, Callable,
+                                                      torch.device]] = None,
+                         trusted: bool = False) -> Any:
+    """Read a local checkpoint without running pickled code.
 
     Args:
         filename (str): Path of the checkpoint file.
         map_location (str | torch.device | callable, optional): Passed to
             :func:`torch.load`.
+        trusted (bool): Read the file with the full pickle
+            (``weights_only=False``), which runs whatever the file holds.
+            Only for files you trust. Defaults to False.
 
     Returns:
-        dict | OrderedDict: The loaded checkpoint.
+        Any: The loaded object (a dict for every checkpoint).
 
     Raises:
         FileNotFoundError: If ``filename`` is not a file.
+        UnsafeCheckpointError: If the file needs a type outside
+            :data:`CHECKPOINT_GLOBALS`.
         CheckpointReadError: If the file is truncated or is not a torch
             checkpoint.
     """
-    filename = osp.expanduser(filename)
+    filename = osp.expanduser(str(filename))
     if not osp.isfile(filename):
-        raise FileNotFoundError(f'{filename} can not be found.')
+        raise FileNotFoundError(f'Checkpoint {filename} does not exist')
     try:
-        return torch.load(
-            filename, map_location=map_location, weights_only=False)
-    except (EOFError, OSError, RuntimeError, pickle.UnpicklingError,
-            zipfile.BadZipFile, ValueError) as err:
+        if trusted:
+            warnings.warn(f'Loading {filename} with the full pickle '
+                          '(--trust-checkpoint): it can run code.')
+            return torch.load(
+                filename, map_location=map_location, weights_only=False)
+        with torch.serialization.safe_globals(CHECKPOINT_GLOBALS):
+            return torch.load(
+                filename, map_location=map_location, weights_only=True)
+    except _READ_ERRORS as err:
+        message = str(err)
+        refused = _REFUSED_TYPE.search(message)
+        if refused and not trusted:
+            raise UnsafeCheckpointError(
+                filename, refused.group(1) or refused.group(2)) from err
+        detail = _WEIGHTS_ONLY_REASON.search(message)
+        reason = (detail.group(1) if detail else message).strip()
+        reason = reason.splitlines()[0] if reason else ''
         raise CheckpointReadError(
             f'Cannot read checkpoint {filename}: the file is truncated or '
-            f'is not a PyTorch checkpoint ({type(err).__name__}: {err})'
+            f'is not a PyTorch checkpoint ({type(err).__name__}: {reason})'
         ) from err
+
+
+def to_weights_only(obj: Any) -> Any:
+    """A copy of ``obj`` that ``torch.load(weights_only=True)`` rebuilds.
+
+    ``HistoryBuffer`` becomes a dict tagged :data:`HISTORY_BUFFER_TAG`
+    (its histories as tensors), a numpy array a dict tagged
+    :data:`NDARRAY_TAG` (a tensor of the same dtype), a numpy scalar a
+    python number; dicts (keeping their type: ``OrderedDict``, the
+    ``Counter`` of a scheduler's milestones), lists and tuples are walked,
+    everything else is kept as it is.
+
+    Args:
+        obj (Any): A checkpoint or part of it.
+
+    Returns:
+        Any: The converted copy; :func:`from_weights_only` inverts it.
+    """
+    if isinstance(obj, HistoryBuffer):
+        return {
+            HISTORY_BUFFER_TAG: True,
+            'log_history': torch.from_numpy(obj._log_history.copy()),
+            'count_history': torch.from_numpy(obj._count_history.copy()),
+            'max_length': int(obj.max_length)
+        }
+    if isinstance(obj, np.ndarray):
+        return {NDARRAY_TAG: torch.from_numpy(np.ascontiguousarray(obj))}
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, dict):
+        return _map_dict(obj, to_weights_only)
+    if isinstance(obj, (list, tuple)) and not hasattr(obj, '_fields'):
+        return type(obj)(to_weights_only(v) for v in obj)
+    return obj
+
+
+def _map_dict(obj: dict, func: Callable) -> dict:
+    """A copy of ``obj`` (same type: ``OrderedDict``, ``Counter``, ...)
+    with ``func`` applied to every value."""
+    out = copy.copy(obj)
+    for key, value in obj.items():
+        out[key] = func(value)
+    return out
+
+
+def from_weights_only(obj: Any) -> Any:
+    """Invert :func:`to_weights_only` (untagged data is returned as is).
+
+    Args:
+        obj (Any): A loaded checkpoint or part of it.
+
+    Returns:
+        Any: With ``HistoryBuffer`` objects and numpy arrays restored.
+    """
+    if isinstance(obj, dict):
+        if obj.get(HISTORY_BUFFER_TAG) is True:
+            return HistoryBuffer(obj['log_history'].numpy(),
+                                 obj['count_history'].numpy(),
+                                 obj['max_length'])
+        if set(obj) == {NDARRAY_TAG}:
+            return obj[NDARRAY_TAG].numpy()
+        return _map_dict(obj, from_weights_only)
+    if isinstance(obj, (list, tuple)) and not hasattr(obj, '_fields'):
+        return type(obj)(from_weights_only(v) for v in obj)
+    return obj

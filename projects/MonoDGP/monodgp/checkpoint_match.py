@@ -21,13 +21,15 @@ from mmengine.hooks import Hook
 from mmengine.logging import print_log
 from mmengine.model import is_model_wrapper
 
+from .errors import InputError
+
 __all__ = [
     'ForeignCheckpointError', 'check_checkpoint_matches',
     'CheckpointMatchHook'
 ]
 
 
-class ForeignCheckpointError(RuntimeError):
+class ForeignCheckpointError(InputError, RuntimeError):
     """A readable checkpoint that is not one of this model."""
 
 

@@ -35,6 +35,8 @@ __all__ = ['GeometryErrorCoder', 'BOX6D_FIELDS']
 BOX6D_FIELDS = ('cx3d', 'cy3d', 'l', 'r', 't', 'b')
 #: Offset of MonoDETR's direct depth decoding 1 / sigmoid(x) - 1.
 DIRECT_DEPTH_EPS = 1e-6
+#: Smallest decoded box size (metres).
+MIN_BOX_SIZE = 0.0
 
 
 def wrap_angle(angle: Tensor) -> Tensor:
@@ -344,6 +346,8 @@ class GeometryErrorCoder(BaseBBoxCoder):
         alpha = self.decode_heading(heading_preds)
         ry = wrap_angle(alpha + torch.atan2(
             (bboxes[:, 0] + bboxes[:, 2]) / 2 - cu, fu))
-        h, w, length = size_3d.unbind(-1)
+        # official: no clamp; a negative size is no box (its volume would
+        # make KITTI's IoU meaningless), so the written sizes are >= 0
+        h, w, length = size_3d.clamp(min=MIN_BOX_SIZE).unbind(-1)
         bboxes_3d = torch.stack([x, y, depth, length, h, w, ry], -1)
         return dict(bboxes_3d=bboxes_3d, bboxes=bboxes, alpha=alpha)

@@ -33,6 +33,7 @@ from torch.nn.init import normal_
 
 from .layers import (DepthGuidedDecoder3D, VisualDecoder2D, VisualEncoder,
                      group_self_attn_mask)
+from .monodgp_head import original_cam2img
 
 __all__ = ['MonoDGP']
 
@@ -379,7 +380,12 @@ class MonoDGP(DetectionTransformer):
                 batch_data_samples: list,
                 rescale: bool = True) -> List[Det3DDataSample]:
         """Predict ``pred_instances_3d`` (CameraInstance3DBoxes,
-        ``scores_3d``, ``labels_3d``) and 2D ``pred_instances``."""
+        ``scores_3d``, ``labels_3d``) and 2D ``pred_instances``.
+
+        NOTE: the predictions are in the original camera frame and pixels,
+        so the returned samples carry the original image's ``cam2img``
+        (mmdet3d's visualisers draw them on the original image with it).
+        """
         head_inputs = self.forward_transformer(
             self.extract_feat(batch_inputs['imgs']), batch_data_samples)
         results_3d, results_2d = self.bbox_head.predict(
@@ -388,6 +394,8 @@ class MonoDGP(DetectionTransformer):
                                           results_2d):
             sample.pred_instances_3d = res_3d
             sample.pred_instances = res_2d
+            sample.set_metainfo(
+                dict(cam2img=original_cam2img(sample.metainfo)))
         return batch_data_samples
 
     def _forward(self, batch_inputs: dict,

@@ -24,12 +24,22 @@ from torch import Tensor, nn
 
 from .layers import refine_reference
 
-__all__ = ['MonoDGPHead']
+__all__ = ['MonoDGPHead', 'original_cam2img']
 
 #: Prior probability of the classification bias (DETR-style init).
 CLS_PRIOR_PROB = 0.01
 #: Initial bias of the first layer's (l, r, t, b) logits (official code).
 SIDES_INIT_BIAS = -2.0
+#: Test-time decoding of the official code: class-probability threshold
+#: (kept: >=) and the top-k of (query, class) pairs.
+DEFAULT_TEST_CFG = dict(score_thr=0.2, max_per_img=50)
+
+
+def original_cam2img(img_meta: dict):
+    """The intrinsics of the original image: ``ori_cam2img`` when the
+    pipeline resized the image (``cam2img`` is then the resized image's),
+    else ``cam2img``."""
+    return img_meta.get('ori_cam2img', img_meta['cam2img'])
 
 
 def _clones(module: nn.Module, num: int) -> nn.ModuleList:
@@ -56,9 +66,11 @@ class MonoDGPHead(BaseModule):
         loss_cls, loss_bbox, loss_iou, loss_center, loss_dim, loss_heading,
         loss_depth, loss_depth_map, loss_region (dict, optional): Loss
             configs; ``loss_depth_map`` / ``loss_region`` None skip them.
-        train_cfg (dict): Holds the ``assigner``.
-        test_cfg (dict): ``score_thr`` (on the class probability) and
-            ``max_per_img``.
+        train_cfg (dict, optional): Holds the ``assigner``; None builds a
+            head for inference only (mmdet3d's ``init_model`` sets it so).
+        test_cfg (dict, optional): ``score_thr`` (detections keep a class
+            probability >= it) and ``max_per_img``; missing keys take
+            :data:`DEFAULT_TEST_CFG`.
         init_cfg (dict, optional): Initialisation config.
     """
 
@@ -84,18 +96,20 @@ class MonoDGPHead(BaseModule):
                  loss_depth_map: Optional[dict] = dict(
                      type='DepthMapFocalLoss'),
                  loss_region: Optional[dict] = dict(type='RegionDiceLoss'),
-                 train_cfg: dict = dict(
+                 train_cfg: Optional[dict] = dict(
                      assigner=dict(type='GroupHungarianAssigner')),
-                 test_cfg: dict = dict(score_thr=0.2, max_per_img=50),
+                 test_cfg: Optional[dict] = None,
                  init_cfg=None) -> None:
         super().__init__(init_cfg=init_cfg)
         self.num_classes = num_classes
         self.num_layers = num_layers
         self.num_groups = num_groups
         self.train_cfg = train_cfg
-        self.test_cfg = test_cfg
+        self.test_cfg = dict(DEFAULT_TEST_CFG, **(test_cfg or {}))
         self.bbox_coder = TASK_UTILS.build(bbox_coder)
-        self.assigner = TASK_UTILS.build(train_cfg['assigner'])
+        self.assigner = None
+        if train_cfg is not None:
+            self.assigner = TASK_UTILS.build(train_cfg['assigner'])
         self.loss_cls = MODELS.build(loss_cls)
         self.loss_bbox = MODELS.build(loss_bbox)
         self.loss_iou = MODELS.build(loss_iou)
@@ -134,7 +148,9 @@ class MonoDGPHead(BaseModule):
         """Original focal length and original pixels per normalised input
         height (the original image height in the official mapping) per
         image, (bs, ) each."""
-        focal = [float(meta['cam2img'][0][0]) for meta in batch_img_metas]
+        focal = [
+            float(original_cam2img(meta)[0][0]) for meta in batch_img_metas
+        ]
         height = [
             self.bbox_coder.original_frame(meta['ori_shape'],
                                            meta['img_shape'])[0][1]
@@ -309,6 +325,10 @@ class MonoDGPHead(BaseModule):
             tuple[Tensor]: batch index, query index and (batch-wide) target
             index of every positive, each (num_pos, ).
         """
+        if self.assigner is None:
+            raise RuntimeError(
+                'MonoDGPHead was built without train_cfg (for inference, as '
+                "mmdet3d's init_model does): it cannot compute losses")
         batch_idx, query_idx, target_idx = [], [], []
         offset = 0
         for i, target in enumerate(targets):
@@ -436,12 +456,12 @@ class MonoDGPHead(BaseModule):
         ranking matters), as the official code.
         """
         probs = cls_scores.sigmoid().flatten()
-        max_per_img = min(self.test_cfg.get('max_per_img', 50), len(probs))
+        max_per_img = min(self.test_cfg['max_per_img'], len(probs))
         probs, index = probs.topk(max_per_img)
         query, labels = index // self.num_classes, index % self.num_classes
-        keep = probs > self.test_cfg.get('score_thr', 0.2)
+        keep = probs >= self.test_cfg['score_thr']
         probs, query, labels = probs[keep], query[keep], labels[keep]
-        cam2img = box6d.new_tensor(img_meta['cam2img'])
+        cam2img = box6d.new_tensor(original_cam2img(img_meta))
         decoded = self.bbox_coder.decode(box6d[query], size_3d[query],
                                          depth[query, 0], heading[query],
                                          cam2img, img_meta['ori_shape'][:2],

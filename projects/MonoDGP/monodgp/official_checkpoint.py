@@ -49,7 +49,8 @@ from typing import Any, Callable, Dict, Mapping, Optional, Tuple, Union
 
 import torch
 
-from .checkpoint_loader import load_local_checkpoint
+from .checkpoint_loader import load_checkpoint_file
+from .errors import InputError
 
 __all__ = [
     'OfficialCheckpointError', 'OFFICIAL_REPO', 'OFFICIAL_COMMIT',
@@ -230,7 +231,7 @@ FILLED_PLUGIN_KEY_PATTERNS = ((
     r'num_batches_tracked', _zero_counter), )
 
 
-class OfficialCheckpointError(ValueError):
+class OfficialCheckpointError(InputError, ValueError):
     """An official checkpoint does not map onto the plugin model."""
 
 
@@ -441,19 +442,20 @@ def build_plugin_model(config: str = DEFAULT_CONFIG) -> torch.nn.Module:
     return MODELS.build(cfg.model)
 
 
-def load_official_checkpoint(path: str) -> Any:
-    """Read an official checkpoint file onto the CPU.
+def load_official_checkpoint(path: str, trusted: bool = False) -> Any:
+    """Read an official checkpoint file onto the CPU without running code.
 
-    The official files hold numpy objects next to the tensors, so they are
-    read with ``weights_only=False``: convert only files you trust.
+    The official files hold a numpy scalar (``best_result``) next to the
+    tensors; :func:`load_checkpoint_file` allow-lists it.
 
     Args:
         path (str): The official ``.pth`` file.
+        trusted (bool): Read it with the full pickle. Defaults to False.
 
     Returns:
         Any: The loaded object.
     """
-    return load_local_checkpoint(str(path), map_location='cpu')
+    return load_checkpoint_file(str(path), map_location='cpu', trusted=trusted)
 
 
 def _plain_number(value: Any) -> Optional[Union[int, float]]:
@@ -486,7 +488,8 @@ def _meta(source: str, checkpoint: Any, official: Mapping) -> dict:
 
 def convert_checkpoint(src: str,
                        dst: str,
-                       config: str = DEFAULT_CONFIG) -> Dict[str, Any]:
+                       config: str = DEFAULT_CONFIG,
+                       trusted: bool = False) -> Dict[str, Any]:
     """Convert an official checkpoint file to an mmengine checkpoint.
 
     Args:
@@ -495,11 +498,13 @@ def convert_checkpoint(src: str,
             loadable with ``mmengine.runner.load_checkpoint(model, dst,
             strict=True)``.
         config (str): Plugin config whose model gives the target keys.
+        trusted (bool): Read ``src`` with the full pickle. Defaults to
+            False.
 
     Returns:
         dict: ``meta`` of the written file.
     """
-    checkpoint = load_official_checkpoint(src)
+    checkpoint = load_official_checkpoint(src, trusted)
     official = extract_state_dict(checkpoint)
     for key in official:  # fail on unknown keys before building the model
         resolve_key(key)

@@ -2,6 +2,10 @@
 _base_ = ['mmdet3d::_base_/default_runtime.py']
 custom_imports = dict(
     imports=['projects.MonoDGP.monodgp'], allow_failed_imports=False)
+# checkpoints are read and written weights-only (no pickled code runs);
+# trust_checkpoint = True reads a trusted file with the full pickle
+runner_type = 'mmdet3d.MonoDGPRunner'
+trust_checkpoint = False
 
 default_hooks = dict(
     logger=dict(type='LoggerHook', interval=50),

@@ -1,16 +1,19 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Inference APIs of the MonoDGP plugin (used by ``tools/infer.py``)."""
-from .inference import (DEFAULT_CLASSES, CalibError, build_pipeline_input,
-                        cam2img_from_numbers, draw_bev_boxes,
-                        draw_image_boxes, infer_and_save,
-                        ImageLoadError, inference_mono_image, init_model,
-                        kitti_result_lines, load_cam2img, parse_calib_file,
-                        read_image, write_kitti_result)
+"""Inference APIs of the MonoDGP plugin (used by ``tools/infer.py``) and
+the command-line conventions of its tools (:mod:`.cli`)."""
+from . import cli
+from .cli import EXIT_BAD_INPUT, run_tool
+from .inference import (DEFAULT_CLASSES, CalibError, ImageLoadError,
+                        build_pipeline_input, cam2img_from_numbers,
+                        draw_bev_boxes, draw_image_boxes, infer_and_save,
+                        inference_mono_image, init_model, kitti_result_lines,
+                        load_cam2img, parse_calib_file, read_image,
+                        write_kitti_result)
 
 __all__ = [
     'CalibError', 'cam2img_from_numbers', 'parse_calib_file', 'load_cam2img',
     'init_model', 'build_pipeline_input', 'inference_mono_image',
     'kitti_result_lines', 'write_kitti_result', 'draw_image_boxes',
     'draw_bev_boxes', 'read_image', 'infer_and_save', 'DEFAULT_CLASSES',
-    'ImageLoadError'
+    'ImageLoadError', 'cli', 'run_tool', 'EXIT_BAD_INPUT'
 ]

@@ -7,7 +7,8 @@ The pieces behind ``tools/infer.py``:
   line), from a text file with a 3x3 or 3x4 matrix, or from numbers, and
   returns the 4x4 ``cam2img`` of mmdet3d.
 - :func:`init_model` builds the model of a config with mmengine's
-  ``MODELS`` registry and loads a checkpoint.
+  ``MODELS`` registry and loads a checkpoint (weights only, refused when it
+  does not fit the model).
 - :func:`inference_mono_image` runs the config's test pipeline on one image
   file and returns the ``Det3DDataSample``.
 - :func:`kitti_result_lines` / :func:`write_kitti_result` write the KITTI
@@ -34,10 +35,13 @@ from mmdet3d.structures import (Box3DMode, CameraInstance3DBoxes,
 from mmengine.config import Config
 from mmengine.dataset import Compose, pseudo_collate
 from mmengine.registry import DefaultScope, init_default_scope
-from mmengine.runner import load_checkpoint
+from mmengine.runner.checkpoint import _load_checkpoint_to_model
 from mmengine.utils import import_modules_from_strings
 
+from ..checkpoint_loader import load_checkpoint_file
+from ..checkpoint_match import check_checkpoint_matches
 from ..datasets.transforms.loading import ImageLoadError
+from ..intrinsics import CalibError, check_image_fits, check_intrinsics
 
 __all__ = [
     'CalibError', 'cam2img_from_numbers', 'parse_calib_file', 'load_cam2img',
@@ -61,17 +65,12 @@ BEV_SCALE = 15
 MIN_DRAW_DEPTH = 0.1
 #: Name of the visualizer instance the drawing functions share.
 VISUALIZER_NAME = 'monodgp-inference'
+#: Share of the model's weights the checkpoint must give (all of them: a
+#: partly loaded model detects nonsense).
+INFERENCE_MIN_RATIO = 1.0
 #: Colours (RGB) per class index.
 PALETTE = ((220, 20, 60), (255, 165, 0), (0, 200, 255))
 NUMBER = re.compile(r'[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?')
-
-
-class CalibError(ValueError):
-    """A calibration file or matrix is missing or malformed.
-
-    The message names the source (the file, or ``--calib-matrix``) and what
-    is wrong with it.
-    """
 
 
 # ----------------------------------------------------------- calibration
@@ -87,24 +86,18 @@ def cam2img_from_numbers(numbers: Sequence[float],
         np.ndarray: float64 (4, 4), last row (0, 0, 0, 1).
 
     Raises:
-        CalibError: If there are not 9 or 12 finite numbers, or the focal
-            lengths are not positive.
+        CalibError: If there are not 9 or 12 numbers, or they cannot be a
+            camera (:func:`check_intrinsics`).
     """
     values = np.asarray(numbers, dtype=np.float64).reshape(-1)
     if values.size not in (9, 12):
         raise CalibError(
             f'{source}: expected 9 (3x3) or 12 (3x4) numbers for the camera '
             f'intrinsics, got {values.size}')
-    if not np.isfinite(values).all():
-        raise CalibError(f'{source}: the matrix has non-finite values')
     mat = values.reshape(3, -1)
     cam2img = np.eye(4)
     cam2img[:3, :mat.shape[1]] = mat
-    if cam2img[0, 0] <= 0 or cam2img[1, 1] <= 0:
-        raise CalibError(
-            f'{source}: the focal lengths fx={cam2img[0, 0]:g}, '
-            f'fy={cam2img[1, 1]:g} must be positive')
-    return cam2img
+    return check_intrinsics(cam2img, source)
 
 
 def _parse_numbers(text: str, source: str) -> List[float]:
@@ -228,7 +221,8 @@ def init_model(config: Union[str, Config],
                checkpoint: Optional[str] = None,
                device: str = 'cpu',
                cfg_options: Optional[dict] = None,
-               score_thr: Optional[float] = None) -> torch.nn.Module:
+               score_thr: Optional[float] = None,
+               trust_checkpoint: bool = False) -> torch.nn.Module:
     """Build a MonoDGP model from a config and load its checkpoint.
 
     Args:
@@ -239,12 +233,20 @@ def init_model(config: Union[str, Config],
         device (str): Torch device. Defaults to 'cpu'.
         cfg_options (dict, optional): Merged into the config first, e.g.
             ``{'model.backbone.depth': 18}``.
-        score_thr (float, optional): Class-probability threshold of the head
-            (``model.test_cfg.score_thr``, as the official threshold).
+        score_thr (float, optional): Keep detections with a class
+            probability >= it (``model.test_cfg.score_thr``, the official
+            threshold). Defaults to the config's.
+        trust_checkpoint (bool): Read the checkpoint with the full pickle
+            (runs its code). Defaults to False.
 
     Returns:
         nn.Module: The model in eval mode, with ``cfg`` (the config) and
         ``dataset_meta`` (``classes``) attached.
+
+    Raises:
+        FileNotFoundError, CheckpointReadError, UnsafeCheckpointError,
+        ForeignCheckpointError: If the checkpoint is missing, unreadable,
+            needs unsafe types or is not a checkpoint of this model.
     """
     cfg = _load_config(config, cfg_options)
     _set_scope(cfg)
@@ -255,7 +257,11 @@ def init_model(config: Union[str, Config],
         model_cfg.setdefault('test_cfg', {})['score_thr'] = float(score_thr)
     model = MODELS.build(model_cfg)
     if checkpoint is not None:
-        load_checkpoint(model, checkpoint, map_location='cpu')
+        loaded = load_checkpoint_file(
+            checkpoint, map_location='cpu', trusted=trust_checkpoint)
+        check_checkpoint_matches(model, loaded, checkpoint,
+                                 INFERENCE_MIN_RATIO)
+        _load_checkpoint_to_model(model, loaded)
     model.cfg = cfg
     model.dataset_meta = dict(classes=_class_names(cfg))
     return model.to(device).eval()
@@ -553,8 +559,11 @@ def read_image(img_path: str) -> np.ndarray:
     return img
 
 
-def infer_and_save(model: torch.nn.Module, img_path: str,
-                   cam2img: np.ndarray, out_dir: str) -> dict:
+def infer_and_save(model: torch.nn.Module,
+                   img_path: str,
+                   cam2img: np.ndarray,
+                   out_dir: str,
+                   calib_source: str = 'calibration') -> dict:
     """Infer one image and write its txt, picture and BEV plot.
 
     Args:
@@ -562,17 +571,20 @@ def infer_and_save(model: torch.nn.Module, img_path: str,
         img_path (str): Image file.
         cam2img (np.ndarray): 4x4 intrinsics.
         out_dir (str): Output folder (created).
+        calib_source (str): Where ``cam2img`` came from, named when it does
+            not fit the image (:func:`check_image_fits`).
 
     Returns:
         dict: ``txt``, ``image`` and ``bev`` paths, ``lines`` (the result
         lines) and ``sample`` (the Det3DDataSample).
     """
+    img = read_image(img_path)
+    check_image_fits(cam2img, img.shape, f'{calib_source} for {img_path}')
     sample = inference_mono_image(model, img_path, cam2img)
     classes = model.dataset_meta['classes']
     stem = osp.splitext(osp.basename(img_path))[0]
     os.makedirs(out_dir, exist_ok=True)
     lines = kitti_result_lines(sample, classes)
-    img = read_image(img_path)
     return dict(
         txt=write_kitti_result(lines, osp.join(out_dir, f'{stem}.txt')),
         image=draw_image_boxes(img, sample, cam2img,

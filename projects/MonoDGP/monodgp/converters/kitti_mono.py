@@ -45,6 +45,9 @@ from PIL import Image
 from shapely.geometry import MultiPoint, Polygon
 from shapely.geometry import box as shapely_box
 
+from ..errors import InputError
+from ..intrinsics import check_image_fits, check_intrinsics
+
 __all__ = [
     'KITTI_CLASSES', 'KittiFormatError', 'read_imageset_file',
     'parse_calib_file', 'parse_label_file', 'compute_difficulty',
@@ -78,7 +81,7 @@ MAX_TRUNCATION = (0.15, 0.3, 0.5)
 BOTTOM_TO_GRAVITY = np.array([0.5, 0.5, 0.5]) - np.array([0.5, 1.0, 0.5])
 
 
-class KittiFormatError(ValueError):
+class KittiFormatError(InputError, ValueError):
     """A KITTI input file is missing or malformed.
 
     The message names the file and, where one applies, the line number.
@@ -568,8 +571,11 @@ def get_frame_info(root_path: str,
     name = f'{sample_idx:06d}'
     img_shape = read_image_size(
         osp.join(folder, 'image_2', f'{name}.png'), listed_in)
-    calib = parse_calib_file(
-        osp.join(folder, 'calib', f'{name}.txt'), listed_in)
+    calib_path = osp.join(folder, 'calib', f'{name}.txt')
+    calib = parse_calib_file(calib_path, listed_in)
+    source = f'{calib_path}, P2'
+    check_intrinsics(calib['P2'], source)
+    check_image_fits(calib['P2'], img_shape, source)
     instances, cam_instances = [], []
     if with_label:
         annos = parse_label_file(
@@ -678,7 +684,8 @@ def create_kitti_mono_infos(root_path: str,
         are absent).
 
     Raises:
-        KittiFormatError: On a missing or malformed frame file.
+        KittiFormatError: On a missing or malformed frame file, or when
+            ``root_path`` has none of the split files.
     """
     out_dir = root_path if out_dir is None else out_dir
     os.makedirs(out_dir, exist_ok=True)
@@ -695,4 +702,10 @@ def create_kitti_mono_infos(root_path: str,
         print(f'Kitti info {split} file ({len(data_list)} frames) is saved '
               f'to {out_file}')
         written[split] = out_file
+    if not written:
+        raise KittiFormatError(
+            f'{root_path}: none of the split files '
+            f'{", ".join(f"ImageSets/{s}.txt" for s in splits)} exists, so '
+            'there is nothing to convert (KITTI\'s standard split files '
+            'list the frame ids of each split)')
     return written

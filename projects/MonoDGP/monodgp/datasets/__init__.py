@@ -4,15 +4,15 @@ from .monodgp_kitti_dataset import MonoDGPKittiDataset
 from .monodgp_waymo_dataset import MonoDGPWaymoDataset
 from .transforms import (ImageLoadError, Mixup3D, MonoDGPAffineResize,
                          MonoDGPAlphaTarget, MonoDGPCenterFilter,
-                         MonoDGPLabelFilter, MonoDGPLoadAnnotations3D,
-                         MonoDGPLoadImageFromFile,
+                         MonoDGPLabelFilter, MonoDGPLoadImageFromFile,
+                         MonoDGPLoadLabelFields,
                          MonoDGPPhotoMetricDistortion, MonoDGPRandomFlip3D,
                          MonoDGPRegionMask, PackMonoDGPInputs)
 
 __all__ = [
     'MonoDGPKittiDataset', 'MonoDGPWaymoDataset', 'ImageLoadError',
-    'MonoDGPLoadImageFromFile',
-    'MonoDGPLoadAnnotations3D', 'MonoDGPPhotoMetricDistortion',
+    'MonoDGPLoadImageFromFile', 'MonoDGPLoadLabelFields',
+    'MonoDGPPhotoMetricDistortion',
     'MonoDGPRandomFlip3D', 'Mixup3D', 'MonoDGPAlphaTarget',
     'MonoDGPLabelFilter', 'MonoDGPAffineResize', 'MonoDGPRegionMask',
     'MonoDGPCenterFilter', 'PackMonoDGPInputs'

@@ -12,6 +12,8 @@ from mmdet3d.datasets import Det3DDataset, KittiDataset
 from mmdet3d.registry import DATASETS
 from mmdet3d.structures import CameraInstance3DBoxes
 
+from .transforms.loading import named_image_error
+
 __all__ = ['MonoDGPKittiDataset', 'MixDatasetMixin']
 
 #: label_2 row field -> (ann_info key, dtype, per-instance shape).
@@ -42,7 +44,8 @@ class MixDatasetMixin:
         """Run the pipeline on sample ``index``.
 
         As ``Det3DDataset.prepare_data``, plus ``results['dataset'] = self``
-        in training.
+        in training; in test mode a sample whose image is missing or cannot
+        be decoded raises :class:`ImageLoadError` naming it.
 
         Args:
             index (int): Dataset position.
@@ -53,7 +56,13 @@ class MixDatasetMixin:
             pipeline.
         """
         if self.test_mode:
-            return super().prepare_data(index)
+            try:
+                return super().prepare_data(index)
+            except Exception as err:
+                named = named_image_error(self.get_data_info(index), err)
+                if named is err:
+                    raise
+                raise named from err
         ori_input_dict = self.get_data_info(index)
         input_dict = copy.deepcopy(ori_input_dict)
         input_dict['box_type_3d'] = self.box_type_3d

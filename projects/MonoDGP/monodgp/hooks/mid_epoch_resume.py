@@ -32,6 +32,8 @@ from mmengine.hooks import Hook
 from mmengine.logging import print_log
 from mmengine.runner import EpochBasedTrainLoop
 
+from ..checkpoint_loader import from_weights_only
+
 __all__ = [
     'ResumableSampler', 'MidEpochResumeHook', 'get_rng_state',
     'set_rng_state'
@@ -52,7 +54,9 @@ def get_rng_state() -> dict:
 
 
 def set_rng_state(state: dict) -> None:
-    """Restore what :func:`get_rng_state` returned."""
+    """Restore what :func:`get_rng_state` returned (also in the
+    weights-only form of a checkpoint)."""
+    state = from_weights_only(state)
     random.setstate(state['python'])
     np.random.set_state(state['numpy'])
     torch.set_rng_state(state['torch'])

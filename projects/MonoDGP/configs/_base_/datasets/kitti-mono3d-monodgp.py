@@ -24,16 +24,21 @@ backend_args = None
 input_size = (1280, 384)  # (w, h) of the network input
 max_objs = 50  # objects per image
 
+gt_keys = [
+    'gt_bboxes', 'gt_bboxes_labels', 'gt_bboxes_3d', 'gt_labels_3d',
+    'centers_2d', 'depths'
+]
 load_pipeline = [
     dict(type='MonoDGPLoadImageFromFile', backend_args=backend_args),
     dict(
-        type='MonoDGPLoadAnnotations3D',
+        type='LoadAnnotations3D',
         with_bbox=True,
         with_label=True,
         with_attr_label=False,
         with_bbox_3d=True,
         with_label_3d=True,
         with_bbox_depth=True),
+    dict(type='MonoDGPLoadLabelFields'),  # truncation, occlusion
 ]
 train_pipeline = load_pipeline + [
     dict(type='MonoDGPPhotoMetricDistortion'),  # official aug_pd: True
@@ -61,15 +66,15 @@ train_pipeline = load_pipeline + [
     dict(type='MonoDGPCenterFilter', max_objs=max_objs),
     dict(
         type='PackMonoDGPInputs',
-        keys=[
-            'img', 'gt_bboxes', 'gt_bboxes_labels', 'gt_bboxes_3d',
-            'gt_labels_3d', 'centers_2d', 'depths', 'alphas', 'gt_region_mask'
-        ]),
+        keys=['img'] + gt_keys + ['alphas', 'gt_region_mask']),
 ]
+# mmdet3d's names for the loader (its inferencer swaps that step) and
+# LoadAnnotations3D (its browse_dataset.py inserts it here without --aug);
+# the ground-truth keys are packed only when such a step loaded them
 test_pipeline = [
-    dict(type='MonoDGPLoadImageFromFile', backend_args=backend_args),
+    dict(type='LoadImageFromFileMono3D', backend_args=backend_args),
     dict(type='MonoDGPAffineResize', input_size=input_size, random_crop=0.0),
-    dict(type='PackMonoDGPInputs', keys=['img']),
+    dict(type='PackMonoDGPInputs', keys=['img'] + gt_keys),
 ]
 
 train_dataloader = dict(

@@ -29,16 +29,21 @@ data_prefix = dict(
     CAM_SIDE_RIGHT='training/image_4')
 
 # the pipelines of kitti-mono3d-monodgp.py, at 768x512
+gt_keys = [
+    'gt_bboxes', 'gt_bboxes_labels', 'gt_bboxes_3d', 'gt_labels_3d',
+    'centers_2d', 'depths'
+]
 load_pipeline = [
     dict(type='MonoDGPLoadImageFromFile', backend_args=backend_args),
     dict(
-        type='MonoDGPLoadAnnotations3D',
+        type='LoadAnnotations3D',
         with_bbox=True,
         with_label=True,
         with_attr_label=False,
         with_bbox_3d=True,
         with_label_3d=True,
         with_bbox_depth=True),
+    dict(type='MonoDGPLoadLabelFields'),
 ]
 train_pipeline = load_pipeline + [
     dict(type='MonoDGPPhotoMetricDistortion'),
@@ -66,15 +71,12 @@ train_pipeline = load_pipeline + [
     dict(type='MonoDGPCenterFilter', max_objs=max_objs),
     dict(
         type='PackMonoDGPInputs',
-        keys=[
-            'img', 'gt_bboxes', 'gt_bboxes_labels', 'gt_bboxes_3d',
-            'gt_labels_3d', 'centers_2d', 'depths', 'alphas', 'gt_region_mask'
-        ]),
+        keys=['img'] + gt_keys + ['alphas', 'gt_region_mask']),
 ]
 test_pipeline = [
-    dict(type='MonoDGPLoadImageFromFile', backend_args=backend_args),
+    dict(type='LoadImageFromFileMono3D', backend_args=backend_args),
     dict(type='MonoDGPAffineResize', input_size=input_size, random_crop=0.0),
-    dict(type='PackMonoDGPInputs', keys=['img']),
+    dict(type='PackMonoDGPInputs', keys=['img'] + gt_keys),
 ]
 _dataset = dict(
     type=dataset_type,

@@ -8,8 +8,8 @@ affine resize -> region mask -> centre filter -> pack.
 from .affine_resize import MonoDGPAffineResize
 from .alpha_target import MonoDGPAlphaTarget
 from .flip import MonoDGPRandomFlip3D
-from .loading import (ImageLoadError, MonoDGPLoadAnnotations3D,
-                      MonoDGPLoadImageFromFile)
+from .loading import (ImageLoadError, MonoDGPLoadImageFromFile,
+                      MonoDGPLoadLabelFields)
 from .mixup3d import Mixup3D
 from .object_filter import MonoDGPCenterFilter, MonoDGPLabelFilter
 from .pack import PackMonoDGPInputs
@@ -17,7 +17,7 @@ from .photometric import MonoDGPPhotoMetricDistortion
 from .region_mask import MonoDGPRegionMask
 
 __all__ = [
-    'ImageLoadError', 'MonoDGPLoadImageFromFile', 'MonoDGPLoadAnnotations3D',
+    'ImageLoadError', 'MonoDGPLoadImageFromFile', 'MonoDGPLoadLabelFields',
     'MonoDGPPhotoMetricDistortion', 'MonoDGPRandomFlip3D', 'Mixup3D',
     'MonoDGPAlphaTarget', 'MonoDGPLabelFilter', 'MonoDGPAffineResize',
     'MonoDGPRegionMask', 'MonoDGPCenterFilter', 'PackMonoDGPInputs'

@@ -7,6 +7,7 @@ official MonoDGP ``lib/datasets/kitti/{kitti_dataset,kitti_utils}.py``
 1.4.0 ``AffineResize`` (``mmdet3d/datasets/transforms/transforms_3d.py``),
 which, unlike this one, drops objects and maps to the feature-map size.
 """
+import copy
 from typing import Tuple
 
 import cv2
@@ -15,7 +16,10 @@ from mmcv.transforms import BaseTransform
 from mmdet3d.registry import TRANSFORMS
 from PIL import Image
 
-__all__ = ['MonoDGPAffineResize', 'affine_matrix', 'apply_affine']
+__all__ = [
+    'MonoDGPAffineResize', 'affine_matrix', 'apply_affine',
+    'affine_intrinsics'
+]
 
 #: Network input (w, h) of the official MonoDGP.
 INPUT_SIZE = (1280, 384)
@@ -63,6 +67,22 @@ def apply_affine(points: np.ndarray, mat: np.ndarray) -> np.ndarray:
     points = np.asarray(points, np.float64)
     out = points @ mat[:2, :2].T + mat[:2, 2]
     return out.astype(np.float32)
+
+
+def affine_intrinsics(cam2img, mat: np.ndarray):
+    """The projection matrix of the warped image: ``mat @ P``.
+
+    Args:
+        cam2img (list | np.ndarray): 3x3, 3x4 or 4x4 projection matrix of
+            the original image.
+        mat (np.ndarray): 3x3 original -> input affine.
+
+    Returns:
+        list | np.ndarray: Same shape and container type as ``cam2img``.
+    """
+    proj = np.array(cam2img, dtype=np.float64)
+    proj[:3] = mat @ proj[:3]
+    return proj.tolist() if isinstance(cam2img, list) else proj
 
 
 def warp_image(img: np.ndarray, mat: np.ndarray, input_size: Tuple[int, int],
@@ -120,8 +140,10 @@ class MonoDGPAffineResize(BaseTransform):
     mapped by both corners and ``centers_2d`` by the same matrix, without
     clipping (objects are filtered later by :class:`MonoDGPCenterFilter`);
     ``depths`` are multiplied by ``crop_scale`` (official
-    ``depth_scale: 'normal'``, see the NOTE). ``cam2img`` is NOT changed:
-    the model uses the original intrinsics.
+    ``depth_scale: 'normal'``, see the NOTE). As mmdet3d's ``Resize3D``,
+    ``cam2img`` becomes the projection of the image handed on (``trans_mat
+    @ P``: 3D boxes drawn with it land on the warped image) and the
+    original is kept as ``ori_cam2img``, which the model reads.
 
     NOTE: the zoom by ``1 / crop_scale`` is modelled as the original
     camera seeing the object at ``crop_scale * z``, which is what the
@@ -134,6 +156,7 @@ class MonoDGPAffineResize(BaseTransform):
     - gt_bboxes (np.ndarray, optional): (N, 4) xyxy, original pixels.
     - centers_2d (np.ndarray, optional): (N, 2), original pixels.
     - depths (np.ndarray, optional): (N, ).
+    - cam2img (list | np.ndarray): projection of the image.
 
     Modified Keys:
 
@@ -141,8 +164,11 @@ class MonoDGPAffineResize(BaseTransform):
     - img_shape: (input_h, input_w).
     - gt_bboxes, centers_2d: input pixels.
     - depths: times ``crop_scale``.
+    - cam2img: projection of the warped image.
 
     Added Keys:
+
+    - ori_cam2img: the original ``cam2img`` (kept if already set).
 
     - trans_mat (np.ndarray): float32 3x3, original -> input pixels.
     - crop_scale (float): 1.0 unless randomly cropped.
@@ -211,6 +237,8 @@ class MonoDGPAffineResize(BaseTransform):
         if 'depths' in results:
             results['depths'] = (results['depths'] * crop_scale).astype(
                 np.float32)
+        results.setdefault('ori_cam2img', copy.deepcopy(results['cam2img']))
+        results['cam2img'] = affine_intrinsics(results['cam2img'], mat)
         results['trans_mat'] = mat.astype(np.float32)
         results['crop_scale'] = crop_scale
         results['affine_aug'] = random_crop

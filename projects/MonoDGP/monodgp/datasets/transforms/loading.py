@@ -1,20 +1,25 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Image and annotation loading for the MonoDGP pipelines.
+"""Image and label-field loading for the MonoDGP pipelines.
 
 Modified from mmdet3d 1.4.0 ``mmdet3d/datasets/transforms/loading.py``
-(``LoadImageFromFileMono3D``, ``LoadAnnotations3D``): errors name the image
-file and the sample, and the KITTI label fields that the MonoDGP object
-filter needs (truncation, occlusion) are loaded too.
+(``LoadImageFromFileMono3D``): errors name the image file and the sample,
+and the KITTI label fields that the MonoDGP object filter needs
+(truncation, occlusion) are loaded after mmdet3d's ``LoadAnnotations3D``.
 """
+import os.path as osp
 from typing import Optional
 
+import mmcv
 import numpy as np
-from mmdet3d.datasets.transforms import (LoadAnnotations3D,
-                                         LoadImageFromFileMono3D)
+from mmcv.transforms import BaseTransform
+from mmdet3d.datasets.transforms import LoadImageFromFileMono3D
 from mmdet3d.registry import TRANSFORMS
 
+from ...errors import InputError
+
 __all__ = [
-    'ImageLoadError', 'MonoDGPLoadImageFromFile', 'MonoDGPLoadAnnotations3D'
+    'ImageLoadError', 'MonoDGPLoadImageFromFile', 'MonoDGPLoadLabelFields',
+    'flatten_bbox_labels', 'image_problem', 'named_image_error'
 ]
 
 #: Camera whose image a KITTI mono sample uses.
@@ -24,7 +29,7 @@ DEFAULT_CAM = 'CAM2'
 LABEL_FIELDS = (('truncated', np.float32, 0.0), ('occluded', np.int64, 0))
 
 
-class ImageLoadError(OSError):
+class ImageLoadError(InputError, OSError):
     """An image file is missing or cannot be decoded.
 
     The message names the file and the sample (``sample_idx``, the dataset
@@ -90,64 +95,83 @@ class MonoDGPLoadImageFromFile(LoadImageFromFileMono3D):
         return loaded
 
 
-@TRANSFORMS.register_module()
-class MonoDGPLoadAnnotations3D(LoadAnnotations3D):
-    """``LoadAnnotations3D`` that also loads the KITTI label fields.
+def flatten_bbox_labels(results: dict) -> dict:
+    """Give ``gt_bboxes_labels`` the shape (N, ) also on empty frames, where
+    mmdet3d's ``KittiDataset`` (``cam_instances``) stores ``np.array(0)``.
+    """
+    if 'gt_bboxes_labels' in results:
+        results['gt_bboxes_labels'] = np.asarray(
+            results['gt_bboxes_labels'], dtype=np.int64).reshape(-1)
+    return results
 
-    Besides what mmdet3d's ``LoadAnnotations3D`` loads, it copies the
-    per-object ``truncated`` and ``occluded`` arrays of ``ann_info`` (written
-    by :class:`MonoDGPKittiDataset` from label_2). Where ``ann_info`` lacks
-    them (mmdet3d's ``cam_instances``), they are filled with 0, so the KITTI
-    level rule of :class:`MonoDGPLabelFilter` reduces to the box-height rule.
-    It also gives ``gt_bboxes_labels`` the shape (N, ) on empty frames, where
-    mmdet3d's ``KittiDataset`` stores the scalar ``np.array(0)``.
+
+def image_problem(path: Optional[str]) -> Optional[str]:
+    """Why the image at ``path`` cannot be used, or None if it decodes."""
+    if not path or not osp.isfile(path):
+        return 'the file does not exist'
+    if mmcv.imread(path) is None:
+        return 'the file is not a decodable image'
+    return None
+
+
+def named_image_error(results: dict, err: Exception) -> Exception:
+    """:class:`ImageLoadError` naming the sample's image when that image is
+    what failed ``err``; else ``err`` itself.
+
+    For pipelines that start with mmdet3d's ``LoadImageFromFileMono3D``
+    (the test pipelines: mmdet3d's inferencer looks for that name), whose
+    errors do not name the sample.
+    """
+    path = _image_path(results)
+    problem = image_problem(path)
+    if problem is None:
+        return err
+    return ImageLoadError(f'Cannot load image {path!r} of sample '
+                          f'{results.get("sample_idx")}: {problem}')
+
+
+@TRANSFORMS.register_module()
+class MonoDGPLoadLabelFields(BaseTransform):
+    """Load the KITTI label fields the MonoDGP object filter needs.
+
+    Runs after mmdet3d's ``LoadAnnotations3D`` (kept as its own step, so
+    that mmdet3d's ``browse_dataset.py`` finds it). Copies the per-object
+    ``truncated`` and ``occluded`` arrays of ``ann_info`` (written by
+    :class:`MonoDGPKittiDataset` from label_2); where ``ann_info`` lacks
+    them (mmdet3d's ``cam_instances``) they are filled with 0, so the KITTI
+    level rule of :class:`MonoDGPLabelFilter` reduces to the box-height
+    rule. It also flattens ``gt_bboxes_labels`` (:func:`flatten_bbox_labels`)
+    before anything concatenates them (``Mixup3D``).
 
     Required Keys:
 
-    - ann_info (dict): as for ``LoadAnnotations3D``, plus optional
+    - ann_info (dict): with ``gt_labels_3d`` (N, ) and optional
       ``truncated`` (N, ) and ``occluded`` (N, ).
 
     Added Keys:
 
-    - gt_bboxes, gt_bboxes_labels, gt_bboxes_3d, gt_labels_3d, centers_2d,
-      depths: as for ``LoadAnnotations3D``.
     - truncated (np.ndarray): float32, shape (N, ).
     - occluded (np.ndarray): int64, shape (N, ).
 
-    Args:
-        with_label_fields (bool): Whether to load ``truncated`` and
-            ``occluded``. Defaults to True.
-        **kwargs: Arguments of ``LoadAnnotations3D``.
+    Modified Keys:
+
+    - gt_bboxes_labels (np.ndarray): int64, shape (N, ).
     """
 
-    def __init__(self, with_label_fields: bool = True, **kwargs) -> None:
-        super().__init__(**kwargs)
-        self.with_label_fields = with_label_fields
-
     def transform(self, results: dict) -> dict:
-        """Load the annotations.
+        """Copy the label fields.
 
         Args:
             results (dict): Result dict from the dataset.
 
         Returns:
-            dict: ``results`` with the annotation keys added.
+            dict: ``results`` with ``truncated`` and ``occluded``.
         """
-        results = super().transform(results)
-        num_objs = len(results['ann_info']['gt_labels_3d'])
-        if 'gt_bboxes_labels' in results:
-            results['gt_bboxes_labels'] = np.asarray(
-                results['gt_bboxes_labels'], dtype=np.int64).reshape(-1)
-        if self.with_label_fields:
-            ann_info = results['ann_info']
-            for key, dtype, fill in LABEL_FIELDS:
-                if key in ann_info:
-                    results[key] = np.asarray(ann_info[key], dtype=dtype)
-                else:
-                    results[key] = np.full(num_objs, fill, dtype=dtype)
-        return results
-
-    def __repr__(self) -> str:
-        """str: Return a string that describes the module."""
-        return (f'{super().__repr__()}\n'
-                f'    with_label_fields={self.with_label_fields}')
+        ann_info = results['ann_info']
+        num_objs = len(ann_info['gt_labels_3d'])
+        for key, dtype, fill in LABEL_FIELDS:
+            if key in ann_info:
+                results[key] = np.asarray(ann_info[key], dtype=dtype)
+            else:
+                results[key] = np.full(num_objs, fill, dtype=dtype)
+        return flatten_bbox_labels(results)

@@ -11,6 +11,7 @@ import torch
 from mmdet3d.datasets.transforms import Pack3DDetInputs
 from mmdet3d.registry import TRANSFORMS
 
+from .loading import flatten_bbox_labels
 from .region_mask import REGION_MASK_KEY
 
 __all__ = ['PackMonoDGPInputs', 'MONODGP_META_KEYS']
@@ -47,8 +48,8 @@ class PackMonoDGPInputs(Pack3DDetInputs):
       pixels; ``gt_instances.labels``: int64 (N, ).
     - ``gt_instances_3d.bboxes_3d``: ``CameraInstance3DBoxes`` (N, 7),
       bottom centre, original camera frame, after the flip (mirrored so
-      that, with the original ``cam2img``, its gravity centre projects onto
-      the flipped centre; yaw ``pi - ry``).
+      that, with the original ``ori_cam2img``, its gravity centre projects
+      onto the flipped centre; yaw ``pi - ry``).
     - ``gt_instances_3d.labels_3d``: int64 (N, ).
     - ``gt_instances_3d.centers_2d``: float32 (N, 2) projected 3D centre,
       input pixels.
@@ -60,8 +61,10 @@ class PackMonoDGPInputs(Pack3DDetInputs):
       with ``set_field`` (a plain tensor rather than ``PixelData``: data
       samples are not stacked by the collate function, so ``PixelData``
       would only add a leading channel dimension).
-    - metainfo: ``cam2img`` (original 4x4 intrinsics, untouched by flip
-      and affine), ``ori_shape`` / ``img_shape`` ((H, W) original / input),
+    - metainfo: ``ori_cam2img`` (original 4x4 intrinsics, untouched by
+      flip and affine), ``cam2img`` (the projection of the packed input
+      image: ``trans_mat`` times the original), ``ori_shape`` /
+      ``img_shape`` ((H, W) original / input),
       ``crop_scale`` (float), ``trans_mat`` (float32 3x3, original ->
       input pixels), ``flip``, ``sample_idx`` (dataset position, as mmdet3d),
       ``img_path``, ``box_type_3d``, ``lidar2cam``.
@@ -104,6 +107,8 @@ class PackMonoDGPInputs(Pack3DDetInputs):
         Returns:
             dict: ``inputs`` and ``data_samples`` (Det3DDataSample).
         """
+        # also here: browse_dataset.py packs without MonoDGPLoadLabelFields
+        flatten_bbox_labels(results)
         for key in EXTRA_INSTANCE_3D_KEYS:
             if key in results and isinstance(results[key], np.ndarray):
                 results[key] = torch.from_numpy(
