@@ -25,6 +25,7 @@ from projects.MonoDGP.monodgp import (CheckpointReadError, MonoDGPRunner,
                                       load_checkpoint_file)
 from projects.MonoDGP.monodgp.checkpoint_loader import (from_weights_only,
                                                         to_weights_only)
+from projects.MonoDGP.monodgp.runner import describe_checkpoint
 
 DATA = osp.join(osp.dirname(osp.abspath(__file__)), 'data', 'checkpoints')
 LEGACY = osp.join(DATA, 'legacy_toy_epoch_1.pth')
@@ -227,3 +228,24 @@ def test_truncated_checkpoint_names_file(tmp_path, trained):
         **_runner_cfg(tmp_path / 'e', load_from=str(cut), resume=True))
     with pytest.raises(CheckpointReadError, match='cut.pth'):
         runner.load_or_resume()
+
+
+def test_loaded_checkpoint_says_which_one_it_is(tmp_path, trained):
+    runner = MonoDGPRunner(**_runner_cfg(tmp_path / 'p', load_from=trained[0]))
+    runner.load_or_resume()
+    assert runner.checkpoint_provenance == \
+        f'{trained[0]} (epoch 1, iteration 4)'
+    hub = dict(runtime_info=dict(best_ckpt='/w/best_car_epoch_7.pth',
+                                 best_score=22.5))
+    best = describe_checkpoint(
+        dict(meta=dict(epoch=7, iter=70), message_hub=hub),
+        '/x/best_car_epoch_7.pth')
+    assert best.endswith('(epoch 7, iteration 70; the best checkpoint of '
+                         'its run: 22.5000)')
+    last = describe_checkpoint(
+        dict(meta=dict(epoch=9, iter=90), message_hub=hub), 'epoch_9.pth')
+    assert 'not the best of its run, which was best_car_epoch_7.pth' in last
+    official = describe_checkpoint(
+        dict(meta=dict(official_epoch=195, official_best_result=22.71,
+                       official_best_epoch=188)), 'm.pth')
+    assert 'converted official checkpoint of epoch 195' in official

@@ -84,12 +84,13 @@ def test_region_dice_loss_is_batch_dice():
 
 def test_laplacian_depth_loss_value():
     loss_fn = MODELS.build(dict(type='LaplacianDepthLoss'))
-    pred = torch.tensor([[10., 0.5], [20., -0.2]])
-    target = torch.tensor([12., 19.])
-    expected = (math.sqrt(2) * math.exp(-0.5) * 2 + 0.5 +
-                math.sqrt(2) * math.exp(0.2) * 1 - 0.2) / 4
+    pred = torch.tensor([[10., 0.5], [20., -0.2]], dtype=torch.float64)
+    target = torch.tensor([12., 19.], dtype=torch.float64)
+    # the official constant 1.4142, not sqrt(2) (1e-5 relative apart)
+    expected = (1.4142 * math.exp(-0.5) * 2 + 0.5 +
+                1.4142 * math.exp(0.2) * 1 - 0.2) / 4
     assert loss_fn(pred, target, avg_factor=4).item() == \
-        pytest.approx(expected, rel=1e-6)
+        pytest.approx(expected, rel=1e-12)
 
 
 def test_depth_map_focal_loss_hand_example():

@@ -233,7 +233,7 @@ def write_golden(out_path: str, harness: str, perturb_seed=None,
             'meta': {
                 'perturb_seed': perturb_seed,
                 'input_seed': input_seed,
-                'torch': torch.__version__,
+                'torch': str(torch.__version__),
                 'patches': list(harness_mod.PATCHES)
             }
         }, out_path)
@@ -259,8 +259,11 @@ def build_plugin_model(config: str = DEFAULT_CONFIG):
 
 
 def load_golden(path: str) -> dict:
-    """Read a golden file onto the CPU (tensors and containers only)."""
-    return torch.load(path, map_location='cpu', weights_only=True)
+    """Read a golden file onto the CPU (tensors and containers only; older
+    goldens stored torch's version string as a ``TorchVersion``)."""
+    from torch.torch_version import TorchVersion
+    with torch.serialization.safe_globals([TorchVersion]):
+        return torch.load(path, map_location='cpu', weights_only=True)
 
 
 def make_data_samples(inputs: dict) -> list:

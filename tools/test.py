@@ -152,6 +152,9 @@ def main(argv=None):
         raise FileNotFoundError(f'Checkpoint {args.checkpoint} does not exist')
     runner = build_runner(cfg)
     metrics = runner.test()
+    provenance = getattr(runner, 'checkpoint_provenance', None)
+    if provenance:
+        print(f'These metrics are of {provenance}.')
     if args.show_dir:
         report_empty_pictures(args.show_dir, cfg)
     return metrics

@@ -45,16 +45,30 @@ class OfficialCode:
         Raises:
             AssertionError: With the script's stderr, if it fails.
         """
+        return self.run_file(osp.join(OFFICIAL_SCRIPTS, f'{script}.py'),
+                             *args)
+
+    def run_file(self, path: str, *args: str) -> str:
+        """Run the python file ``path`` with the official venv."""
         env = dict(os.environ, OFFICIAL_DIR=self.root,
                    MONODGP_ROOT=self.repo, OFFICIAL_HARNESS=self.harness,
                    PYTHONPATH=OFFICIAL_SCRIPTS)
-        done = subprocess.run(
-            [self.python, osp.join(OFFICIAL_SCRIPTS, f'{script}.py'),
-             *map(str, args)],
-            env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+        done = subprocess.run([self.python, path, *map(str, args)],
+                              env=env, capture_output=True, text=True,
+                              timeout=TIMEOUT_S)
         assert done.returncode == 0, (
-            f'official {script}.py failed:\n{done.stderr[-4000:]}')
+            f'official run of {osp.basename(path)} failed:\n'
+            f'{done.stderr[-4000:]}')
         return done.stdout
+
+    def write_golden(self, path: str, perturb_seed: int = 1) -> str:
+        """The official model with seeded weight noise, its input and raw
+        outputs (``tools/compare_official_outputs.py --write-golden``)."""
+        self.run_file(
+            osp.join(REPO, 'tools', 'compare_official_outputs.py'),
+            '--write-golden', path, '--perturb-seed', perturb_seed,
+            '--harness', self.harness)
+        return path
 
 
 def _missing(root: str, harness: str) -> Sequence[str]:

@@ -125,7 +125,9 @@ test_evaluator = val_evaluator
 max_epochs = 16  # official: 250 (18 scored ~3 AP more, but took 17-19
 # minutes on 2 cores)
 train_cfg = dict(max_epochs=max_epochs, val_interval=max_epochs)
-optim_wrapper = dict(optimizer=dict(lr=2e-3))  # official: 2e-4
+# official: its own AdamW (MonoDGPAdamW) at lr 2e-4; this recipe was tuned
+# with torch's AdamW, whose fused CPU kernel tools/demo.py turns on
+optim_wrapper = dict(optimizer=dict(type='AdamW', lr=2e-3))
 warmup_epochs = 2  # linear warm-up, 100 iterations (official: none)
 # official: x0.5 at epochs 85, 125, 165 and 205; a cosine decay
 # suits a short run better

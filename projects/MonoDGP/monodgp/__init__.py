@@ -15,6 +15,7 @@ from .datasets import (Mixup3D, MonoDGPAffineResize, MonoDGPAlphaTarget,
                        MonoDGPRandomFlip3D, MonoDGPRegionMask,
                        MonoDGPWaymoDataset, PackMonoDGPInputs)
 from .depth_predictor import DepthPredictor
+from .engine import MonoDGPAdamW
 from .evaluation import (MonoDGPKittiMetric, WaymoMonoMetric,
                          install_cpu_rotate_iou)
 from .geometry_error_coder import GeometryErrorCoder
@@ -47,8 +48,8 @@ __all__ = [
     'BoxAwareDeformableAttention', 'DepthGuidedDecoder3D', 'VisualDecoder2D',
     'DepthMapFocalLoss', 'DimAwareL1Loss', 'HeadingBinLoss',
     'LaplacianDepthLoss', 'RegionDiceLoss', 'BoxSidesL1Cost',
-    'Center3DL1Cost', 'MonoDGP', 'MonoDGPHead', 'MonoDGPRunner',
-    'RegionSegmentationHead', 'CheckpointMatchHook',
+    'Center3DL1Cost', 'MonoDGP', 'MonoDGPAdamW', 'MonoDGPHead',
+    'MonoDGPRunner', 'RegionSegmentationHead', 'CheckpointMatchHook',
     'InterruptCheckpointHook', 'MidEpochResumeHook', 'NonFiniteLossHook',
     'ResumableSampler'
 ]

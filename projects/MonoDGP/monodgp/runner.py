@@ -18,6 +18,7 @@ the plugin's configs; the plugin's tools use it for every config):
 Remote checkpoints (``scheme://``) still go through mmengine's loaders.
 """
 import copy
+import os.path as osp
 from typing import Callable, Union
 
 from mmdet3d.registry import RUNNERS
@@ -29,10 +30,45 @@ from mmengine.runner.checkpoint import (_load_checkpoint,
 from .checkpoint_loader import (from_weights_only, load_checkpoint_file,
                                 to_weights_only)
 
-__all__ = ['MonoDGPRunner']
+__all__ = ['MonoDGPRunner', 'describe_checkpoint']
 
 #: Checkpoint keys written as they are (tensors only).
 TENSOR_KEYS = ('state_dict', )
+
+
+def describe_checkpoint(checkpoint: dict, filename: str) -> str:
+    """Which checkpoint of which run ``filename`` is, from its contents.
+
+    The official numbers are the best of one evaluation per epoch, 1-2 AP
+    above the last epoch's, so a reported number should say whether it is
+    a best (``save_best`` of mmengine's ``CheckpointHook``) or a last
+    checkpoint.
+
+    Args:
+        checkpoint (dict): The loaded checkpoint.
+        filename (str): Its file.
+
+    Returns:
+        str: e.g. ``"work/best_..._epoch_188.pth (epoch 188, iteration
+        ...; the best checkpoint of its run: 22.5000)"``.
+    """
+    meta = checkpoint.get('meta') or {}
+    if 'official_epoch' in meta:
+        return (f'{filename} (converted official checkpoint of epoch '
+                f'{meta["official_epoch"]}, best result '
+                f'{meta.get("official_best_result")} at epoch '
+                f'{meta.get("official_best_epoch")})')
+    info = (checkpoint.get('message_hub') or {}).get('runtime_info') or {}
+    where = f'epoch {meta.get("epoch", "?")}, ' \
+        f'iteration {meta.get("iter", "?")}'
+    best, score = info.get('best_ckpt'), info.get('best_score')
+    if best is None:
+        return f'{filename} ({where})'
+    if osp.basename(str(best)) == osp.basename(str(filename)):
+        return f'{filename} ({where}; the best checkpoint of its run: ' \
+               f'{float(score):.4f})'
+    return (f'{filename} ({where}; not the best of its run, which was '
+            f'{osp.basename(str(best))}: {float(score):.4f})')
 
 
 @RUNNERS.register_module()
@@ -49,6 +85,7 @@ class MonoDGPRunner(Runner):
                  **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.trust_checkpoint = trust_checkpoint
+        self.checkpoint_provenance = None
 
     @classmethod
     def from_cfg(cls, cfg) -> 'MonoDGPRunner':
@@ -77,7 +114,8 @@ class MonoDGPRunner(Runner):
         checkpoint = _load_checkpoint_to_model(
             model, checkpoint, strict, revise_keys=copy.copy(revise_keys))
         self._has_loaded = True
-        self.logger.info(f'Load checkpoint from {filename}')
+        self.checkpoint_provenance = describe_checkpoint(checkpoint, filename)
+        self.logger.info(f'Load checkpoint from {self.checkpoint_provenance}')
         return checkpoint
 
     def call_hook(self, fn_name: str, **kwargs) -> None:

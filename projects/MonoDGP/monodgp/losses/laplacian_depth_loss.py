@@ -1,28 +1,33 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Laplacian aleatoric-uncertainty depth loss (MonoDGP eq. 4)."""
-import math
 from typing import Optional
 
 import torch
 from mmdet3d.registry import MODELS
 from torch import Tensor, nn
 
-__all__ = ['LaplacianDepthLoss']
+__all__ = ['LaplacianDepthLoss', 'OFFICIAL_SQRT2']
+
+#: sqrt(2) as the official code writes it.
+OFFICIAL_SQRT2 = 1.4142
 
 
 @MODELS.register_module()
 class LaplacianDepthLoss(nn.Module):
-    """``sqrt(2) * exp(-s) * |Z - Z_gt| + s`` with ``s = log(sigma)``.
+    """``scale * exp(-s) * |Z - Z_gt| + s`` with ``s = log(sigma)``.
 
     mmdet3d's ``UncertainL1Loss`` computes ``exp(-s) * |d| + alpha * s``,
     without the factor on the first term, so it is not reused.
 
     Args:
-        scale (float): Factor of the L1 term. Defaults to sqrt(2).
+        scale (float): Factor of the L1 term: sqrt(2) of the Laplacian
+            likelihood, written 1.4142 in the official code (the default,
+            :data:`OFFICIAL_SQRT2`); ``math.sqrt(2)`` differs by 1e-5
+            relative.
         loss_weight (float): Defaults to 1.
     """
 
-    def __init__(self, scale: float = math.sqrt(2), loss_weight: float = 1.):
+    def __init__(self, scale: float = OFFICIAL_SQRT2, loss_weight: float = 1.):
         super().__init__()
         self.scale = scale
         self.loss_weight = loss_weight

@@ -8,11 +8,13 @@ test_cfg = dict(type='TestLoop')
 
 optim_wrapper = dict(
     type='OptimWrapper',
-    # official: its own AdamW copy, whose decay is also scaled by the bias
-    # correction; torch's AdamW decouples it
-    optimizer=dict(type='AdamW', lr=2e-4, weight_decay=1e-4),
-    # official: parameters whose name contains "bias" get no weight decay
-    paramwise_cfg=dict(bias_decay_mult=0.0))
+    # the official AdamW (eps before the bias correction, decay scaled by
+    # it); torch's decoupled one is type='AdamW'
+    optimizer=dict(type='MonoDGPAdamW', lr=2e-4, weight_decay=1e-4),
+    # as official: no weight decay for every parameter whose name contains
+    # "bias" (also nn.MultiheadAttention's in_proj_bias, which mmengine's
+    # bias_decay_mult, matching only ".bias", would decay)
+    paramwise_cfg=dict(custom_keys={'bias': dict(decay_mult=0.0)}))
 param_scheduler = [
     dict(
         type='MultiStepLR',
