@@ -1,10 +1,9 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Tests of the official-checkpoint converter.
 
-The official key list is ``../shared/spec/official_state_dict.tsv`` (the
+The official key list is ``tests/data/official_state_dict.tsv`` (the
 official ``model.state_dict()`` of PuFanqi23/MonoDGP ``aa059a1``, one
-``key<TAB>shape<TAB>dtype`` line per tensor after a ``#`` header); the tests
-that need it are skipped when the checkout has no ``../shared``.
+``key<TAB>shape<TAB>dtype`` line per tensor after a ``#`` header).
 """
 import ast
 import importlib.util
@@ -23,8 +22,7 @@ from projects.MonoDGP.monodgp import official_checkpoint as oc
 from tests.model_utils import model_cfg, set_scope
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-SPEC_TSV = osp.join(REPO_ROOT, '..', 'shared', 'spec',
-                    'official_state_dict.tsv')
+SPEC_TSV = osp.join(REPO_ROOT, 'tests', 'data', 'official_state_dict.tsv')
 TOOL = osp.join(REPO_ROOT, 'tools', 'convert_official_checkpoint.py')
 DTYPES = {
     'float32': torch.float32,
@@ -117,8 +115,6 @@ SPOT_CHECKS = [
 
 def read_spec():
     """``[(key, shape, dtype)]`` of the official state dict."""
-    if not osp.isfile(SPEC_TSV):
-        pytest.skip(f'official key list not found: {SPEC_TSV}')
     rows = []
     with open(SPEC_TSV) as f:
         for line in f:
