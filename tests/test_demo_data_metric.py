@@ -175,12 +175,20 @@ def test_format_only_names_files_by_frame_id(demo_root, tmp_path):
 
 
 def test_first_frame_without_detections_is_still_evaluated(demo_root):
-    """mmdet3d's KittiMetric drops the 3D entry when frame 0 is empty."""
+    """mmdet3d's KittiMetric drops the 3D entry when frame 0 is empty.
+
+    (Compared under the same protocol: the official one rounds to the
+    labels' 2 decimals, which undoes the 1 mrad yaw shift, and identical
+    yawed boxes meet mmdet3d #2839 / #2910.)
+    """
+    from functools import partial
+
     from projects.MonoDGP.monodgp.evaluation import MonoDGPKittiMetric
     ann_file = str(demo_root / 'kitti_infos_val.pkl')
     infos = load(ann_file)['data_list']
     outputs = {}
-    for metric_type in (KittiMetric, MonoDGPKittiMetric):
+    ours = partial(MonoDGPKittiMetric, protocol='mmdet3d')
+    for metric_type in (KittiMetric, ours):
         results = ground_truth_predictions(infos, perturb=True)
         results[0]['pred_instances_3d'] = results[0]['pred_instances_3d'][:0]
         metric = metric_type(ann_file=ann_file, metric='bbox')
@@ -188,7 +196,7 @@ def test_first_frame_without_detections_is_still_evaluated(demo_root):
         outputs[metric_type] = metric.compute_metrics(results)
     key = 'pred_instances_3d/KITTI/Car_3D_AP40_moderate_strict'
     assert key not in outputs[KittiMetric]  # the mmdet3d 1.4 behaviour
-    assert outputs[MonoDGPKittiMetric][key] > 90
+    assert outputs[ours][key] > 90
 
 
 def test_move_along_rays_keeps_the_projected_centre():

@@ -23,7 +23,7 @@ from model_utils import load_tool
 from projects.MonoDGP.monodgp.apis import (CalibError, cam2img_from_numbers,
                                            cli, draw_image_boxes, init_model,
                                            kitti_result_lines, load_cam2img,
-                                           parse_calib_file,
+                                           parse_calib_file, result_protocol,
                                            write_kitti_result)
 
 REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
@@ -92,7 +92,8 @@ def read_result(path):
     """Rows of a KITTI result txt as (name, the 15 numbers after it).
 
     A result line is the 15 fields of a KITTI label line plus the score:
-    ``Class -1 -1 alpha x1 y1 x2 y2 h w l x y z ry score``.
+    ``Class 0.0 0 alpha x1 y1 x2 y2 h w l x y z ry score`` (official) or
+    ``Class -1 -1 ...`` (mmdet3d's).
     """
     rows = []
     with open(path) as f:
@@ -233,9 +234,29 @@ def check_pictures(out):
     assert cv2.imread(str(out / '000007_bev.png')).shape[:2] == (900, 900)
 
 
-def test_tool_writes_detections(tool, workdir, tmp_path):
+def test_tool_writes_official_result_lines(tool, workdir, tmp_path):
+    """monodgp_kitti.py scores with the official protocol: the lines are
+    the official result files' (the network's alpha and 2D box)."""
     out = tmp_path / 'out'
     assert run_tool(tool, workdir, out, '--score-thr', '0') == 0
+    rows = read_result(out / '000007.txt')
+    assert 0 < len(rows) <= 50
+    fu, cu = KITTI_P2[0, 0], KITTI_P2[0, 2]
+    for name, values in rows:
+        assert name in CLASSES
+        assert values[:2] == [0.0, 0]
+        alpha, x1, y1, x2, y2 = values[2:7]
+        assert x1 <= x2 and y1 <= y2
+        # the decoding's ry from the alpha and the 2D box centre
+        delta = values[13] - (alpha + math.atan2((x1 + x2) / 2 - cu, fu))
+        assert abs(math.remainder(delta, 2 * math.pi)) < 0.011
+    check_pictures(out)
+
+
+def test_tool_writes_mmdet3d_result_lines(tool, workdir, tmp_path):
+    out = tmp_path / 'out'
+    assert run_tool(tool, workdir, out, '--score-thr', '0', '--cfg-options',
+                    'test_evaluator.protocol=mmdet3d') == 0
     rows = read_result(out / '000007.txt')
     assert 0 < len(rows) <= 50
     for name, values in rows:
@@ -248,7 +269,6 @@ def test_tool_writes_detections(tool, workdir, tmp_path):
         # 2-decimal rounding of x and z moves atan2 by up to 0.01 / range
         tol = 0.011 + 0.01 / max(math.hypot(x, z), 1e-3)
         assert abs(math.remainder(delta, 2 * math.pi)) < tol
-    check_pictures(out)
 
 
 def test_tool_no_detection(tool, workdir, tmp_path):
@@ -269,7 +289,8 @@ def one_car_sample():
     sample = Det3DDataSample(metainfo=dict(ori_shape=IMG_SHAPE))
     sample.pred_instances_3d = InstanceData(
         bboxes_3d=box, scores_3d=torch.tensor([0.9]),
-        labels_3d=torch.tensor([2]))
+        labels_3d=torch.tensor([2]),
+        alphas=torch.tensor([0.3 - math.atan2(2.0, 15.0)]))
     sample.pred_instances = InstanceData(
         bboxes=bbox, scores=torch.tensor([0.9]), labels=torch.tensor([2]))
     return sample, bbox[0].numpy()
@@ -305,3 +326,23 @@ def test_txt_round_trip_lands_where_drawn(tmp_path):
     assert ys.min() >= lo[1] - margin and ys.max() <= hi[1] + margin
     for u, v in corners.numpy().round().astype(int):
         assert changed[v - 3:v + 4, u - 3:u + 4].any()
+
+
+def test_result_lines_follow_the_protocol():
+    sample, _ = one_car_sample()
+    sample.pred_instances_3d.alphas = torch.tensor([-2.5])
+    sample.pred_instances.bboxes = torch.tensor([[-5.126, 140, 120, 400]])
+    (official, ) = kitti_result_lines(sample, CLASSES)
+    assert official == ('Car 0.0 0 -2.50 -5.13 140.00 120.00 400.00 1.50 '
+                        '1.60 3.90 2.00 1.65 15.00 0.30 0.90')
+    (mmdet3d, ) = kitti_result_lines(sample, CLASSES, protocol='mmdet3d')
+    alpha = f'{0.3 - math.atan2(2.0, 15.0):.2f}'
+    assert mmdet3d == (f'Car -1 -1 {alpha} 0.00 140.00 120.00 375.00 1.50 '
+                       '1.60 3.90 2.00 1.65 15.00 0.30 0.90')
+
+
+def test_result_protocol_of_the_configs():
+    assert result_protocol(Config.fromfile(CONFIG)) == 'official'
+    smoke = Config.fromfile(
+        osp.join(REPO, 'configs/smoke_dla34_kitti-mono3d.py'))
+    assert result_protocol(smoke) == 'mmdet3d'

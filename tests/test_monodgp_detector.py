@@ -2,6 +2,7 @@
 """Whole-model tests: every config builds and runs loss / predict /
 _forward on a tiny CPU input; fidelity figures of the default config."""
 import glob
+import math
 
 import pytest
 import torch
@@ -98,6 +99,15 @@ def test_predict_contract(default_model):
         assert len(pred3d.bboxes_3d) == 50 == len(pred3d.scores_3d)
         assert pred3d.labels_3d.max() < 3
         assert pred2d.bboxes.shape == (50, 4)
+        # the predicted alpha, from which ry follows with the 2D box centre
+        alpha = pred3d.alphas
+        assert alpha.shape == (50, ) and (alpha.abs() <= math.pi).all()
+        cam2img = torch.tensor(res.metainfo['cam2img'])
+        u = (pred2d.bboxes[:, 0] + pred2d.bboxes[:, 2]) / 2
+        ray = torch.atan2(u - cam2img[0, 2], cam2img[0, 0])
+        delta = pred3d.bboxes_3d.yaw - alpha - ray
+        assert torch.allclose(torch.remainder(delta + 1, 2 * math.pi),
+                              torch.ones(50), atol=1e-5)
 
 
 def test_padded_batch(default_model):

@@ -74,8 +74,8 @@ def instances_as_result(instances: Sequence[dict], boxes_3d: np.ndarray,
 
     Args:
         instances (Sequence[dict]): mmdet3d info ``instances`` entries,
-            whose ``bbox`` and ``bbox_label`` become the 2D boxes and
-            labels.
+            whose ``bbox``, ``bbox_label`` and ``alpha`` become the 2D
+            boxes, labels and predicted alphas.
         boxes_3d (np.ndarray): Their (possibly altered) camera boxes,
             shape (N, 7).
         scores (np.ndarray): Their scores, shape (N,).
@@ -93,11 +93,14 @@ def instances_as_result(instances: Sequence[dict], boxes_3d: np.ndarray,
     bboxes = torch.tensor([i['bbox'] for i in instances],
                           dtype=torch.float32).reshape(-1, 4)
     boxes_3d = torch.as_tensor(boxes_3d, dtype=torch.float32).reshape(-1, 7)
+    alphas = torch.tensor([i['alpha'] for i in instances],
+                          dtype=torch.float32)
     return dict(
         pred_instances_3d=InstanceData(
             bboxes_3d=CameraInstance3DBoxes(boxes_3d),
             scores_3d=scores,
-            labels_3d=labels),
+            labels_3d=labels,
+            alphas=alphas),
         pred_instances=InstanceData(
             bboxes=bboxes, scores=scores, labels=labels),
         sample_idx=sample_idx)

@@ -10,9 +10,13 @@ CALIB is a KITTI calib file (its ``P2`` line) or a text file with a 3x3 or
 3x4 intrinsic matrix (9 or 12 numbers); ``--calib-matrix`` gives the numbers
 on the command line instead. Writes into DIR:
 
-- ``{stem}.txt``: KITTI result lines
-  ``Class -1 -1 alpha x1 y1 x2 y2 h w l x y z ry score`` (empty if nothing
-  is detected);
+- ``{stem}.txt``: KITTI result lines of the config's scoring protocol
+  (empty if nothing is detected): the official result file,
+  ``Class 0.0 0 alpha x1 y1 x2 y2 h w l x y z ry score`` with the
+  network's alpha and 2D box, for ``MonoDGPKittiMetric`` (the MonoDGP
+  configs); ``Class -1 -1 ...`` with ``alpha = ry - atan2(x, z)`` and the
+  2D box clipped to the image for ``protocol='mmdet3d'`` and other
+  metrics;
 - ``{stem}_3d.png``: the image with the projected 3D boxes and scores;
 - ``{stem}_bev.png``: the boxes seen from above (15 px per metre).
 

@@ -380,7 +380,8 @@ class MonoDGP(DetectionTransformer):
                 batch_data_samples: list,
                 rescale: bool = True) -> List[Det3DDataSample]:
         """Predict ``pred_instances_3d`` (CameraInstance3DBoxes,
-        ``scores_3d``, ``labels_3d``) and 2D ``pred_instances``.
+        ``scores_3d``, ``labels_3d``, the predicted ``alphas``) and 2D
+        ``pred_instances``.
 
         NOTE: the predictions are in the original camera frame and pixels,
         so the returned samples carry the original image's ``cam2img``

@@ -428,8 +428,8 @@ class MonoDGPHead(BaseModule):
 
         Returns:
             tuple[list[InstanceData]]: 3D results (``bboxes_3d``,
-            ``scores_3d``, ``labels_3d``) and 2D results (``bboxes``,
-            ``scores``, ``labels``) per image.
+            ``scores_3d``, ``labels_3d``, ``alphas``) and 2D results
+            (``bboxes``, ``scores``, ``labels``) per image.
         """
         head_inputs = dict(head_inputs)
         head_inputs.pop('depth_logits', None)
@@ -453,7 +453,10 @@ class MonoDGPHead(BaseModule):
         """Top-k (query, class) pairs, class-prob threshold, then decode.
 
         The score is ``prob * exp(-log_sigma)`` (it can exceed 1; only the
-        ranking matters), as the official code.
+        ranking matters), as the official code. ``alphas`` (num_dets, ) is
+        the predicted observation angle, which the official result files
+        carry (``MonoDGPKittiMetric(protocol='official')`` writes it);
+        the 2D results are the same detections, in the same order.
         """
         probs = cls_scores.sigmoid().flatten()
         max_per_img = min(self.test_cfg['max_per_img'], len(probs))
@@ -474,7 +477,8 @@ class MonoDGPHead(BaseModule):
                 box_dim=self.bbox_coder.code_size,
                 origin=(0.5, 1.0, 0.5)),
             scores_3d=scores,
-            labels_3d=labels)
+            labels_3d=labels,
+            alphas=decoded['alpha'])
         results_2d = InstanceData(
             bboxes=decoded['bboxes'], scores=scores, labels=labels)
         return results_3d, results_2d

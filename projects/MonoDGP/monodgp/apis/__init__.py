@@ -8,12 +8,13 @@ from .inference import (DEFAULT_CLASSES, CalibError, ImageLoadError,
                         draw_bev_boxes, draw_image_boxes, infer_and_save,
                         inference_mono_image, init_model, kitti_result_lines,
                         load_cam2img, parse_calib_file, read_image,
-                        write_kitti_result)
+                        result_protocol, write_kitti_result)
 
 __all__ = [
     'CalibError', 'cam2img_from_numbers', 'parse_calib_file', 'load_cam2img',
     'init_model', 'build_pipeline_input', 'inference_mono_image',
-    'kitti_result_lines', 'write_kitti_result', 'draw_image_boxes',
+    'kitti_result_lines', 'write_kitti_result', 'result_protocol',
+    'draw_image_boxes',
     'draw_bev_boxes', 'read_image', 'infer_and_save', 'DEFAULT_CLASSES',
     'ImageLoadError', 'cli', 'run_tool', 'EXIT_BAD_INPUT'
 ]

@@ -12,9 +12,10 @@ The pieces behind ``tools/infer.py``:
 - :func:`inference_mono_image` runs the config's test pipeline on one image
   file and returns the ``Det3DDataSample``.
 - :func:`kitti_result_lines` / :func:`write_kitti_result` write the KITTI
-  result txt as mmdet3d's ``KittiMetric`` submission (camera boxes,
-  ``alpha = ry - atan2(x, z)``, clipped 2D boxes), with 2 decimals as the
-  official MonoDGP code.
+  result txt of the config's scoring protocol (:func:`result_protocol`):
+  the official MonoDGP result file (the network's alpha and 2D box, see
+  ``MonoDGPKittiMetric``), or mmdet3d's ``KittiMetric`` submission
+  (``alpha = ry - atan2(x, z)``, clipped 2D boxes) with 2 decimals.
 - :func:`draw_image_boxes` / :func:`draw_bev_boxes` paint the projected 3D
   boxes and a bird's-eye view with mmdet3d's ``Det3DLocalVisualizer``
   (matplotlib Agg canvas, works headless on CPU).
@@ -41,13 +42,17 @@ from mmengine.utils import import_modules_from_strings
 from ..checkpoint_loader import load_checkpoint_file
 from ..checkpoint_match import check_checkpoint_matches
 from ..datasets.transforms.loading import ImageLoadError
+from ..evaluation import (MMDET3D_PROTOCOL, OFFICIAL_KITTI_LINE,
+                          OFFICIAL_PROTOCOL, PROTOCOLS, format_kitti_lines,
+                          official_kitti_anno)
 from ..intrinsics import CalibError, check_image_fits, check_intrinsics
 
 __all__ = [
     'CalibError', 'cam2img_from_numbers', 'parse_calib_file', 'load_cam2img',
     'init_model', 'build_pipeline_input', 'inference_mono_image',
-    'kitti_result_lines', 'write_kitti_result', 'draw_image_boxes',
-    'draw_bev_boxes', 'read_image', 'infer_and_save', 'DEFAULT_CLASSES',
+    'kitti_result_lines', 'write_kitti_result', 'result_protocol',
+    'draw_image_boxes', 'draw_bev_boxes', 'read_image', 'infer_and_save',
+    'DEFAULT_CLASSES',
     'ImageLoadError'
 ]
 
@@ -56,6 +61,9 @@ DEFAULT_CLASSES = ('Pedestrian', 'Cyclist', 'Car')
 #: Keys of a KITTI calib file holding the left colour camera's projection:
 #: ``P2`` (object benchmark) or ``P_rect_02`` (raw ``calib_cam_to_cam``).
 CALIB_KEYS = ('P2', 'P_rect_02')
+#: Metric whose ``protocol`` argument chooses the result lines (its
+#: default is the official protocol; other metrics score as mmdet3d's).
+PROTOCOL_METRIC = 'MonoDGPKittiMetric'
 #: Camera key of the KITTI mono infos.
 CAM_KEY = 'CAM2'
 #: BEV canvas size in pixels and pixels per metre (60 m ahead, +-30 m).
@@ -318,8 +326,8 @@ def inference_mono_image(model: torch.nn.Module, img_path: str,
 
     Returns:
         Det3DDataSample: With ``pred_instances_3d`` (camera boxes, bottom
-        centre; ``scores_3d``; ``labels_3d``) and 2D ``pred_instances``
-        (``bboxes`` in original pixels).
+        centre; ``scores_3d``; ``labels_3d``; ``alphas``) and 2D
+        ``pred_instances`` (``bboxes`` in original pixels).
 
     Raises:
         ImageLoadError: If the image is missing or cannot be decoded.
@@ -336,27 +344,57 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
+def result_protocol(cfg: Config) -> str:
+    """The scoring protocol of the config's test evaluator.
+
+    Returns:
+        str: The ``protocol`` of a ``MonoDGPKittiMetric`` (``'official'``
+        by default), ``'mmdet3d'`` for any other evaluator.
+    """
+    evaluators = cfg.get('test_evaluator') or []
+    if isinstance(evaluators, dict):
+        evaluators = [evaluators]
+    for evaluator in evaluators:
+        if evaluator.get('type') == PROTOCOL_METRIC:
+            return evaluator.get('protocol', OFFICIAL_PROTOCOL)
+    return MMDET3D_PROTOCOL
+
+
 def kitti_result_lines(sample: Det3DDataSample,
                        class_names: Sequence[str] = DEFAULT_CLASSES,
-                       img_shape: Optional[Tuple[int, int]] = None
+                       img_shape: Optional[Tuple[int, int]] = None,
+                       protocol: str = OFFICIAL_PROTOCOL
                        ) -> List[str]:
-    """KITTI result lines of a data sample, as ``KittiMetric`` writes them.
+    """KITTI result lines of a data sample, as ``MonoDGPKittiMetric``'s
+    protocol ``protocol`` scores it.
 
-    ``Class -1 -1 alpha x1 y1 x2 y2 h w l x y z ry score`` with 2 decimals
-    (the official MonoDGP writer); ``alpha = ry - atan2(x, z)`` wrapped to
-    [-pi, pi) and 2D boxes clipped to the image, as ``KittiMetric``. The 2D
-    box is the model's own 2D prediction, as in the official code.
+    - ``'official'``: the official MonoDGP result line, ``Class 0.0 0
+      alpha x1 y1 x2 y2 h w l x y z ry score`` with 2 decimals, the
+      network's alpha (``pred_instances_3d.alphas``) and 2D box, not
+      clipped (the official writer's).
+    - ``'mmdet3d'``: ``Class -1 -1 ...`` with 2 decimals, ``alpha = ry -
+      atan2(x, z)`` wrapped to [-pi, pi) and the model's 2D box clipped to
+      the image, as ``KittiMetric`` submissions; for models without an
+      alpha of their own.
 
     Args:
         sample (Det3DDataSample): From :func:`inference_mono_image`.
         class_names (Sequence[str]): Names of the label indices.
-        img_shape (tuple[int], optional): (h, w) to clip the 2D boxes to.
-            Defaults to ``sample.ori_shape``.
+        img_shape (tuple[int], optional): (h, w) to clip the 2D boxes to
+            under ``'mmdet3d'``. Defaults to ``sample.ori_shape``.
+        protocol (str): ``'official'`` or ``'mmdet3d'``.
 
     Returns:
         list[str]: One line per detection, no newline.
     """
+    if protocol not in PROTOCOLS:
+        raise ValueError(f'protocol must be one of {PROTOCOLS}, got '
+                         f'{protocol!r}')
     pred_3d, pred_2d = sample.pred_instances_3d, sample.pred_instances
+    if protocol == OFFICIAL_PROTOCOL:
+        return format_kitti_lines(
+            official_kitti_anno(pred_3d, pred_2d, class_names),
+            OFFICIAL_KITTI_LINE)
     h, w = img_shape or sample.metainfo['ori_shape'][:2]
     boxes = pred_3d.bboxes_3d.tensor.detach().cpu().numpy()
     bboxes = pred_2d.bboxes.detach().cpu().numpy().copy()
@@ -584,7 +622,8 @@ def infer_and_save(model: torch.nn.Module,
     classes = model.dataset_meta['classes']
     stem = osp.splitext(osp.basename(img_path))[0]
     os.makedirs(out_dir, exist_ok=True)
-    lines = kitti_result_lines(sample, classes)
+    lines = kitti_result_lines(sample, classes,
+                               protocol=result_protocol(model.cfg))
     return dict(
         txt=write_kitti_result(lines, osp.join(out_dir, f'{stem}.txt')),
         image=draw_image_boxes(img, sample, cam2img,

@@ -1,14 +1,22 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Evaluation: a CPU path for mmdet3d's KITTI BEV/3D overlaps and a
-KittiMetric that names submission files by frame id."""
-from .kitti_metric import MonoDGPKittiMetric, write_kitti_result
+"""Evaluation: a CPU path for mmdet3d's KITTI BEV/3D overlaps, a
+KittiMetric with the official MonoDGP protocol (its result files) or
+mmdet3d's, and a CPU Waymo metric."""
+from .kitti_metric import (KITTI_LINE, MMDET3D_PROTOCOL, OFFICIAL_PROTOCOL,
+                           PROTOCOLS, MonoDGPKittiMetric, format_kitti_lines,
+                           kitti_aos, write_kitti_result)
+from .official_results import (OFFICIAL_KITTI_LINE, official_kitti_anno,
+                               round_as_written)
 from .rotate_iou_cpu import (ROTATE_IOU_MODULE, cpu_rotate_iou_installed,
                              install_cpu_rotate_iou, rotate_iou_cpu_eval,
                              uninstall_cpu_rotate_iou)
 from .waymo_mono_metric import WaymoMonoMetric, waymo_detection_metrics
 
 __all__ = [
-    'MonoDGPKittiMetric', 'write_kitti_result', 'ROTATE_IOU_MODULE',
+    'MonoDGPKittiMetric', 'write_kitti_result', 'format_kitti_lines',
+    'kitti_aos', 'KITTI_LINE', 'PROTOCOLS', 'OFFICIAL_PROTOCOL',
+    'MMDET3D_PROTOCOL', 'OFFICIAL_KITTI_LINE',
+    'official_kitti_anno', 'round_as_written', 'ROTATE_IOU_MODULE',
     'rotate_iou_cpu_eval', 'install_cpu_rotate_iou',
     'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed',
     'WaymoMonoMetric', 'waymo_detection_metrics'

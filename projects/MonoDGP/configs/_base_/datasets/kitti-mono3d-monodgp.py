@@ -120,6 +120,14 @@ val_evaluator = dict(
     type='MonoDGPKittiMetric',
     ann_file=data_root + 'kitti_infos_val.pkl',
     metric='bbox',
+    # the official tester's result files: the network's own 2D boxes and
+    # alpha, every detection, 2 decimals; protocol='mmdet3d' scores as
+    # mmdet3d's KittiMetric (projected 3D boxes as the 2D boxes, boxes
+    # outside the image dropped), the protocol of the SMOKE / PGD /
+    # MonoFlex configs
+    protocol='official',
+    # official: evaluates its writelist (Car) only; here every class of
+    # class_names (the Car values are the same)
     backend_args=backend_args)
 test_evaluator = val_evaluator
 
