@@ -1,13 +1,17 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Shared helpers of the model tests: configs and tiny synthetic batches."""
+"""Shared helpers of the tests: configs, tiny synthetic batches, the real
+KITTI frame 000007."""
+import copy
 import importlib.util
 import math
 import os.path as osp
+import shutil
 
 import torch
+from mmdet3d.registry import DATASETS
 from mmdet3d.structures import CameraInstance3DBoxes, Det3DDataSample
 from mmengine.config import Config
-from mmengine.registry import DefaultScope
+from mmengine.registry import DefaultScope, init_default_scope
 from mmengine.structures import InstanceData
 
 import projects.MonoDGP.monodgp  # noqa: F401
@@ -17,6 +21,16 @@ P2 = [[721.5377, 0.0, 609.5593, 44.85728], [0.0, 721.5377, 172.854, 0.2163791],
       [0.0, 0.0, 1.0, 0.002745884], [0.0, 0.0, 0.0, 1.0]]
 ORI_SHAPE = (375, 1242)
 REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
+#: KITTI root with training frame 000007 (as mmdet3d's tests ship it).
+KITTI_000007 = osp.join(REPO, 'tests', 'data', 'kitti_000007')
+KITTI_CONFIG = osp.join(REPO, 'projects', 'MonoDGP', 'configs',
+                        'monodgp_kitti.py')
+#: Train-pipeline steps that draw random numbers -> arguments that turn them
+#: off (the photometric distortion always fires: it is left out).
+NO_AUGMENTATION = dict(
+    MonoDGPRandomFlip3D=dict(flip_ratio_bev_horizontal=0.0),
+    Mixup3D=dict(prob=0.0),
+    MonoDGPAffineResize=dict(random_crop=0.0))
 
 
 def load_tool(name):
@@ -41,6 +55,41 @@ def make_demo_set(root, num_train, num_val, num_test=0, workers=1,
                            **render_kwargs)
     create_kitti_mono_infos(str(root), str(root), workers=workers)
     return root
+
+
+def converted_kitti_000007(tmp_path_factory) -> str:
+    """A copy of ``KITTI_000007`` with ``kitti_infos_train.pkl`` from the
+    plugin's (mmdet3d-equal) converter; returns the root."""
+    from projects.MonoDGP.monodgp.converters.kitti_mono import \
+        create_kitti_mono_infos
+    root = tmp_path_factory.mktemp('kitti7') / 'kitti'
+    shutil.copytree(KITTI_000007, root)
+    create_kitti_mono_infos(str(root), str(root), workers=0,
+                            splits=('train', ))
+    return str(root)
+
+
+def config_train_dataset(root, augment=True, config=KITTI_CONFIG, **kwargs):
+    """The config's train dataset on ``root`` (and the config).
+
+    Args:
+        root (str): KITTI root with ``kitti_infos_train.pkl``.
+        augment (bool): False leaves out the photometric distortion and
+            sets the flip, Mixup3D and crop probabilities to 0.
+        config (str): Config file.
+        **kwargs: Dataset arguments to override.
+    """
+    init_default_scope('mmdet3d')
+    cfg = Config.fromfile(config)
+    ds_cfg = copy.deepcopy(cfg.train_dataloader.dataset)
+    ds_cfg.update(data_root=osp.join(root, ''), **kwargs)
+    if not augment:
+        ds_cfg.pipeline = [
+            dict(step, **NO_AUGMENTATION.get(step['type'], {}))
+            for step in ds_cfg.pipeline
+            if step['type'] != 'MonoDGPPhotoMetricDistortion'
+        ]
+    return DATASETS.build(ds_cfg), cfg
 
 
 def set_scope():

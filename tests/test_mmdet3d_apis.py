@@ -13,9 +13,9 @@ configs, on a real KITTI frame (training 000007, as mmdet3d's tests ship it).
 """
 import json
 import os.path as osp
-import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import mmdet3d
 import numpy as np
@@ -28,13 +28,11 @@ from mmdet3d.structures import points_cam2img
 from mmengine.config import Config
 from mmengine.registry import init_default_scope
 
+from model_utils import converted_kitti_000007
 from projects.MonoDGP.monodgp.apis import inference as plugin_inference
-from projects.MonoDGP.monodgp.converters.kitti_mono import \
-    create_kitti_mono_infos
 
 REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_demo.py')
-FRAME = osp.join(REPO, 'tests/data/kitti_000007')
 BROWSE = osp.join(
     osp.dirname(mmdet3d.__file__), '.mim', 'tools', 'misc',
     'browse_dataset.py')
@@ -45,10 +43,7 @@ KEEP_ALL = {'model.test_cfg.score_thr': 0.0}
 @pytest.fixture(scope='module')
 def frame(tmp_path_factory):
     """Converted KITTI root with frame 000007, a random demo checkpoint."""
-    root = tmp_path_factory.mktemp('kitti7') / 'kitti'
-    shutil.copytree(FRAME, root)
-    create_kitti_mono_infos(str(root), str(root), workers=0,
-                            splits=('train', ))
+    root = Path(converted_kitti_000007(tmp_path_factory))
     torch.manual_seed(0)
     model = plugin_inference.init_model(CONFIG, None)
     ckpt = str(root.parent / 'random.pth')

@@ -22,6 +22,8 @@ from mmengine.registry import init_default_scope
 
 from projects.MonoDGP.monodgp.datasets import (MonoDGPKittiDataset,
                                                MonoDGPLoadLabelFields)
+from projects.MonoDGP.monodgp.datasets.transforms.center_projection import \
+    project_centers
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
 DATA_CFG = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs', '_base_',
@@ -58,6 +60,13 @@ def label_row(name, box, loc, dims, ry, truncated=0.0, occluded=0):
         score=0.0,
         index=0,
         group_id=0)
+
+
+def official_centre_depth(row):
+    """The official targets of a row: ``P2[:2] . [X, 1] / z`` and ``z``."""
+    x, y, z, _, h, _, _ = row['bbox_3d']
+    centre = np.array([x, y - h / 2, z, 1.0])
+    return (P2[:2] @ centre) / z, z
 
 
 def cam_instance(row, shrink=3.0):
@@ -161,9 +170,19 @@ def test_training_reads_label_2_rows(fixture_root):
     np.testing.assert_allclose(
         ann['gt_bboxes_3d'].tensor, [car['bbox_3d'], ped['bbox_3d']],
         rtol=1e-6)
+    # official targets: P2 . X / z and z (the infos hold mmdet3d's)
+    expected = [official_centre_depth(row) for row in (car, ped)]
+    np.testing.assert_allclose(
+        ann['centers_2d'], [uv for uv, _ in expected], atol=1e-4)
+    np.testing.assert_allclose(
+        ann['depths'], [z for _, z in expected], rtol=1e-7)
+    # one config line away: mmdet3d's points_cam2img, as the infos store
+    ann = build_dataset(
+        fixture_root,
+        center_projection='homogeneous').get_data_info(0)['ann_info']
     np.testing.assert_allclose(ann['centers_2d'],
                                [car['center_2d'], ped['center_2d']])
-    assert ann['depths'].shape == (2, )
+    np.testing.assert_allclose(ann['depths'], [car['depth'], ped['depth']])
 
 
 def test_cam_instances_switch_and_test_mode(fixture_root):
@@ -172,6 +191,8 @@ def test_cam_instances_switch_and_test_mode(fixture_root):
     dataset = build_dataset(fixture_root, use_label_2d_boxes=False)
     ann = dataset.get_data_info(0)['ann_info']
     np.testing.assert_allclose(ann['gt_bboxes'], expected)
+    np.testing.assert_allclose(
+        ann['depths'], [official_centre_depth(r)[1] for r in (car, ped)])
     loaded = MonoDGPLoadLabelFields()(dict(ann_info=ann))
     np.testing.assert_array_equal(loaded['truncated'], [0, 0])
     # test mode: mmdet3d's behaviour (cam_instances), empty frames parse
@@ -298,20 +319,23 @@ def test_demo_data_train_samples_are_consistent(tmp_path):
             flips.add(meta['flip'])
             centres = gt3d.centers_2d.numpy().astype(np.float64)
             # 3D boxes (original camera) project onto the original-pixel
-            # centres with the original intrinsics ...
+            # centres with the original intrinsics (official convention:
+            # divided by z), flipped or not ...
             gravity = gt3d.bboxes_3d.gravity_center.numpy()
-            proj = points_cam2img(gravity, np.asarray(meta['ori_cam2img']))
+            proj, _ = project_centers(gravity, meta['ori_cam2img'],
+                                      'camera_z')
             np.testing.assert_allclose(
-                _to_original(centres, meta['trans_mat']), proj, atol=0.05)
-            # ... and onto the input centres with cam2img, the projection
-            # of the packed image (what mmdet3d's visualiser draws with)
+                _to_original(centres, meta['trans_mat']), proj, atol=1e-3)
+            # ... and close to the input centres with cam2img, the
+            # projection of the packed image (what mmdet3d's visualiser
+            # draws with: divided by z + P2[2, 3])
             np.testing.assert_allclose(
                 points_cam2img(gravity, np.asarray(meta['cam2img'])),
-                centres, atol=0.05)
+                centres, atol=0.5)
             np.testing.assert_allclose(
                 gt3d.depths.numpy() / meta['crop_scale'],
                 gt3d.bboxes_3d.tensor[:, 2].numpy(),
-                atol=0.01)
+                rtol=1e-6)
             boxes = _to_original(
                 sample.gt_instances.bboxes.numpy().reshape(-1, 2, 2),
                 meta['trans_mat']).reshape(-1, 4)

@@ -30,6 +30,9 @@ from projects.MonoDGP.monodgp.datasets import (
     PackMonoDGPInputs)
 from projects.MonoDGP.monodgp.datasets.transforms.affine_resize import \
     warp_image
+from projects.MonoDGP.monodgp.datasets.transforms.center_projection import \
+    project_centers
+from projects.MonoDGP.monodgp.datasets.transforms.flip import mirror_boxes_3d
 from projects.MonoDGP.monodgp.datasets.transforms.mixup3d import blend_images
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
@@ -281,6 +284,34 @@ def test_flip_boxes_centres_yaw_and_cam2img():
     u_c = (out['gt_bboxes'][:, 0] + out['gt_bboxes'][:, 2]) / 2
     np.testing.assert_allclose(
         alphas, wrap(yaw - np.arctan2(u_c - CU, FU)), atol=ATOL_RAD)
+
+
+def test_flip_mirrors_boxes_in_the_centres_convention():
+    """With ``center_projection='camera_z'`` (official centres, divided by
+    z) the mirrored box projects onto the flipped centre in that
+    convention; mirrored as for mmdet3d's ``w`` it would be
+    ``W * P2[2, 3] / z`` px off (0.24 px at 14 m)."""
+    objs = [
+        make_object((580, 150, 660, 230), loc=(1.5, 1.6, 15.0), ry=0.4),
+        make_object((100, 160, 300, 260), loc=(-9.0, 1.7, 14.0), ry=-2.9),
+    ]
+    results = make_results(objs)
+    gravity = results['gt_bboxes_3d'].gravity_center.numpy()
+    centres, depths = project_centers(gravity, P2, 'camera_z')
+    results.update(centers_2d=centres.astype(np.float32),
+                   depths=depths.astype(np.float32),
+                   center_projection='camera_z')
+    out = MonoDGPRandomFlip3D(flip_ratio_bev_horizontal=1.0)(
+        copy.deepcopy(results))
+    np.testing.assert_allclose(out['centers_2d'][:, 0],
+                               IMG_W - centres[:, 0], atol=1e-3)
+    proj, _ = project_centers(out['gt_bboxes_3d'].gravity_center.numpy(),
+                              P2, 'camera_z')
+    np.testing.assert_allclose(proj, out['centers_2d'], atol=1e-3)
+    mirrored_w = mirror_boxes_3d(results['gt_bboxes_3d'], P2, IMG_W)
+    proj_w, _ = project_centers(mirrored_w.gravity_center.numpy(), P2,
+                                'camera_z')
+    assert np.abs(proj_w - out['centers_2d']).max() > 0.2
 
 
 def test_flip_alpha_is_pi_minus_alpha_for_a_centred_camera():

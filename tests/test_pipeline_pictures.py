@@ -14,6 +14,8 @@ from mmengine.registry import DefaultScope
 from model_utils import make_demo_set
 import projects.MonoDGP.monodgp  # noqa: F401
 from projects.MonoDGP.monodgp.datasets import MonoDGPKittiDataset
+from projects.MonoDGP.monodgp.datasets.transforms.center_projection import \
+    project_centers
 
 DATA_CFG = 'projects/MonoDGP/configs/_base_/datasets/kitti-mono3d-monodgp.py'
 NUM_PICTURES = 6
@@ -74,11 +76,14 @@ def test_training_pipeline_pictures(demo_dataset, tmp_path):
         data = sample['data_samples']
         meta = data.metainfo
         gt3d = data.gt_instances_3d
-        # the projected 3D centres are the centres_2d targets, and every
-        # target centre lies inside its 2D box and the region mask
-        centres = project(gt3d.bboxes_3d.gravity_center.numpy(),
-                          meta['ori_cam2img'], meta['trans_mat'])
-        assert np.allclose(centres, gt3d.centers_2d.numpy(), atol=0.05)
+        # the projected 3D centres (official: divided by z) are the
+        # centres_2d targets, and every target centre lies inside its 2D
+        # box and the region mask
+        uv, _ = project_centers(gt3d.bboxes_3d.gravity_center.numpy(),
+                                meta['ori_cam2img'], 'camera_z')
+        trans = np.asarray(meta['trans_mat'], np.float64)
+        centres = uv @ trans[:2, :2].T + trans[:2, 2]
+        assert np.allclose(centres, gt3d.centers_2d.numpy(), atol=1e-3)
         boxes = data.gt_instances.bboxes.numpy()
         assert (centres[:, 0] >= boxes[:, 0] - 1e-3).all()
         assert (centres[:, 0] <= boxes[:, 2] + 1e-3).all()

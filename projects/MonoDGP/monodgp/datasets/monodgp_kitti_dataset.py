@@ -10,8 +10,11 @@ from typing import Optional
 import numpy as np
 from mmdet3d.datasets import Det3DDataset, KittiDataset
 from mmdet3d.registry import DATASETS
-from mmdet3d.structures import CameraInstance3DBoxes
+from mmdet3d.structures import Box3DMode, CameraInstance3DBoxes
 
+from .transforms.center_projection import (CAMERA_Z, CENTER_PROJECTION_KEY,
+                                           check_center_projection,
+                                           project_centers)
 from .transforms.loading import named_image_error
 
 __all__ = ['MonoDGPKittiDataset', 'MixDatasetMixin']
@@ -112,6 +115,17 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
       in training as in mmdet3d (``prepare_data`` returns None and another
       index is drawn).
 
+    - ``centers_2d`` and ``depths`` (the projected-centre and depth
+      targets) are computed at load time from the 3D boxes' gravity
+      centres and ``cam2img`` in the ``center_projection`` convention
+      (see :mod:`.transforms.center_projection`). The default
+      'camera_z' is the official ``Calibration.rect_to_img``: divide by
+      z, depth target z. 'homogeneous' keeps the infos' values, mmdet3d's
+      ``points_cam2img`` (divide by ``z + P2[2, 3]``, depth target
+      ``z + P2[2, 3]``). The infos themselves stay as mmdet3d's converter
+      writes them. Every data info carries the convention as
+      ``center_projection``, for the flip.
+
     Test mode, ``sample_idx`` (mmengine's dataset position) and evaluation
     (``KittiMetric`` reads the ann_file itself) are as in mmdet3d.
     With ``use_label_2d_boxes=True`` the ground-plane conversion of
@@ -121,15 +135,19 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
         *args: Positional arguments of ``KittiDataset``.
         use_label_2d_boxes (bool): Train on the label_2 rows (True) or on
             mmdet3d's ``cam_instances`` (False). Defaults to True.
+        center_projection (str): 'camera_z' (official) or 'homogeneous'
+            (mmdet3d). Defaults to 'camera_z'.
         **kwargs: Keyword arguments of ``KittiDataset``.
     """
 
     def __init__(self,
                  *args,
                  use_label_2d_boxes: bool = True,
+                 center_projection: str = CAMERA_Z,
                  **kwargs) -> None:
         # NOTE: set before super().__init__, which parses the infos.
         self.use_label_2d_boxes = use_label_2d_boxes
+        self.center_projection = check_center_projection(center_projection)
         super().__init__(*args, **kwargs)
 
     @property
@@ -149,8 +167,11 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
         if self.reads_label_rows:
             # NOTE: skips KittiDataset.parse_data_info, which swaps the
             # label rows for cam_instances in fov_image_based mode.
-            return Det3DDataset.parse_data_info(self, info)
-        return super().parse_data_info(info)
+            info = Det3DDataset.parse_data_info(self, info)
+        else:
+            info = super().parse_data_info(info)
+        info[CENTER_PROJECTION_KEY] = self.center_projection
+        return info
 
     def parse_ann_info(self, info: dict) -> dict:
         """Build ``ann_info`` from ``info['instances']``.
@@ -162,10 +183,40 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
             dict: Annotation arrays (see the class docstring).
         """
         if self.reads_label_rows:
-            return self._parse_label_rows(info)
-        if len(info['instances']) == 0:
-            return self._empty_ann_info(info)
-        return super().parse_ann_info(info)
+            ann_info = self._parse_label_rows(info)
+        elif len(info['instances']) == 0:
+            ann_info = self._empty_ann_info(info)
+        else:
+            ann_info = super().parse_ann_info(info)
+        return self._center_targets(ann_info, info)
+
+    def _center_targets(self, ann_info: dict, info: dict) -> dict:
+        """Recompute ``centers_2d`` and ``depths`` unless 'homogeneous'.
+
+        Args:
+            ann_info (dict): Annotations with ``gt_bboxes_3d`` (N boxes of
+                ``box_type_3d``), ``centers_2d`` (N, 2), ``depths`` (N, ).
+            info (dict): Data info (``images['CAM2']``: ``cam2img``,
+                ``lidar2cam``).
+
+        Returns:
+            dict: ``ann_info`` with float32 targets of the gravity centres
+            projected with ``cam2img`` in the ``center_projection``
+            convention.
+        """
+        if self.center_projection != CAMERA_Z or 'centers_2d' not in ann_info:
+            return ann_info
+        cam = info['images'][DEFAULT_CAM]
+        boxes = ann_info['gt_bboxes_3d']
+        if not isinstance(boxes, CameraInstance3DBoxes):
+            boxes = boxes.convert_to(Box3DMode.CAM,
+                                     np.array(cam['lidar2cam']))
+        centers, depths = project_centers(
+            boxes.gravity_center.double().numpy(), cam['cam2img'],
+            self.center_projection)
+        ann_info['centers_2d'] = centers.astype(np.float32)
+        ann_info['depths'] = depths.astype(np.float32)
+        return ann_info
 
     def _boxes_3d(self, boxes: np.ndarray, info: dict):
         """Camera boxes (N, 7) -> ``box_type_3d``, as KittiDataset does."""

@@ -94,6 +94,10 @@ train_dataloader = dict(
         metainfo=metainfo,
         box_type_3d='Camera',
         use_label_2d_boxes=True,
+        # centre target P2 . X / z and depth target z, as the official
+        # Calibration.rect_to_img; 'homogeneous': mmdet3d's points_cam2img
+        # (divide by z + P2[2, 3], depth target z + P2[2, 3])
+        center_projection='camera_z',
         backend_args=backend_args))
 val_dataloader = dict(
     batch_size=8,  # official: 8 for val too; mmdet3d's mono configs: 1

@@ -12,6 +12,9 @@ from mmdet3d.datasets.transforms import RandomFlip3D
 from mmdet3d.registry import TRANSFORMS
 from mmdet3d.structures import CameraInstance3DBoxes
 
+from .center_projection import (CENTER_PROJECTION_KEY, HOMOGENEOUS,
+                                project_centers, projection_divisor)
+
 __all__ = ['MonoDGPRandomFlip3D', 'wrap_angle', 'mirror_boxes_3d']
 
 #: Columns of a (x, y, z, l, h, w, yaw) camera box.
@@ -32,15 +35,19 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
     return angle + 2 * np.pi * (angle < -np.pi)
 
 
-def mirror_boxes_3d(boxes: CameraInstance3DBoxes, cam2img: np.ndarray,
-                    img_width: float) -> CameraInstance3DBoxes:
+def mirror_boxes_3d(
+        boxes: CameraInstance3DBoxes,
+        cam2img: np.ndarray,
+        img_width: float,
+        center_projection: str = HOMOGENEOUS) -> CameraInstance3DBoxes:
     """Mirror camera boxes as a horizontally flipped image shows them.
 
     The flipped image is read with the ORIGINAL intrinsics (as MonoDGP's
     model does), so a box is moved along x until its gravity centre
-    projects, with ``cam2img``, onto the mirrored column ``W - u`` of its
-    original projection ``u``; y, z and the size stay, and the yaw becomes
-    ``pi - yaw`` wrapped to [-pi, pi]. For a KITTI P2 (zero skew,
+    projects, with ``cam2img`` and the ``center_projection`` convention
+    (see :mod:`.center_projection`), onto the mirrored column ``W - u`` of
+    its original projection ``u``; y, z and the size stay, and the yaw
+    becomes ``pi - yaw`` wrapped to [-pi, pi]. For a KITTI P2 (zero skew,
     P2[2, :2] = 0) the projected row is unchanged, so
     ``centers_2d -> (W - u, v)`` stays consistent with the boxes.
 
@@ -48,22 +55,24 @@ def mirror_boxes_3d(boxes: CameraInstance3DBoxes, cam2img: np.ndarray,
         boxes (CameraInstance3DBoxes): Boxes, bottom centre, camera frame.
         cam2img (np.ndarray): 3x4 or 4x4 projection matrix (original).
         img_width (float): Width W of the image that is flipped.
+        center_projection (str): Convention of the projected centres,
+            'camera_z' or 'homogeneous'. Defaults to 'homogeneous'
+            (mmdet3d's, as the infos store them).
 
     Returns:
         CameraInstance3DBoxes: The mirrored boxes (a new object).
     """
-    proj = torch.as_tensor(np.asarray(cam2img, dtype=np.float64)[:3, :4])
-    centre = boxes.gravity_center.double()
-    centre_h = torch.cat([centre, centre.new_ones(len(centre), 1)], dim=1)
-    # (num_objs, 3): homogeneous image point of each gravity centre.
-    uvw = centre_h @ proj.T
-    u_flip = img_width - uvw[:, 0] / uvw[:, 2]
-    # u_flip * (P[2] . X) = P[0] . X, solved for x with y, z fixed.
-    rest_u = uvw[:, 0] - proj[0, 0] * centre[:, 0]
-    rest_w = uvw[:, 2] - proj[2, 0] * centre[:, 0]
-    x_flip = (u_flip * rest_w - rest_u) / (proj[0, 0] - u_flip * proj[2, 0])
+    proj = np.asarray(cam2img, dtype=np.float64)[:3, :4]
+    centre = boxes.gravity_center.double().numpy()
+    centers, _ = project_centers(centre, proj, center_projection)
+    u_flip = img_width - centers[:, 0]
+    # u_flip * (offset + slope * x) = P[0, 0] * x + rest_u, solved for x
+    # with y and z fixed.
+    offset, slope = projection_divisor(centre, proj, center_projection)
+    rest_u = centre @ proj[0, :3] + proj[0, 3] - proj[0, 0] * centre[:, 0]
+    x_flip = (u_flip * offset - rest_u) / (proj[0, 0] - u_flip * slope)
     tensor = boxes.tensor.clone()
-    tensor[:, X_COL] = x_flip.to(tensor.dtype)
+    tensor[:, X_COL] = torch.from_numpy(x_flip).to(tensor.dtype)
     tensor[:, YAW_COL] = wrap_angle(np.pi - tensor[:, YAW_COL])
     return type(boxes)(tensor, box_dim=boxes.box_dim, with_yaw=boxes.with_yaw)
 
@@ -83,9 +92,12 @@ class MonoDGPRandomFlip3D(RandomFlip3D):
       intrinsics (the geometric depth uses fx only).
     - The 3D boxes are mirrored to match those intrinsics (see
       :func:`mirror_boxes_3d`): their gravity centre projects onto the
-      flipped ``centers_2d``; mmdet3d's ``x -> -x`` would only match its
-      modified ``cx``. The official code never uses the flipped x (it keeps
-      x and only uses the projected centre, z, size and yaw).
+      flipped ``centers_2d``, in the convention the centres were computed
+      with (``results['center_projection']``, set by
+      :class:`MonoDGPKittiDataset`; 'homogeneous', mmdet3d's, when
+      absent); mmdet3d's ``x -> -x`` would only match its modified
+      ``cx``. The official code never uses the flipped x (it keeps x and
+      only uses the projected centre, z, size and yaw).
     - The yaw is wrapped back to [-pi, pi] after ``pi - yaw``, as the
       official code does (mmdet3d leaves it in [0, 2pi]).
 
@@ -97,6 +109,7 @@ class MonoDGPRandomFlip3D(RandomFlip3D):
     - img, img_shape, gt_bboxes (optional), centers_2d (optional)
     - gt_bboxes_3d (CameraInstance3DBoxes, optional)
     - cam2img (list | np.ndarray): original intrinsics (read, not changed).
+    - center_projection (str, optional): convention of ``centers_2d``.
 
     Modified Keys:
 
@@ -139,4 +152,5 @@ class MonoDGPRandomFlip3D(RandomFlip3D):
             assert isinstance(boxes, CameraInstance3DBoxes), \
                 'MonoDGPRandomFlip3D expects camera boxes'
             input_dict['gt_bboxes_3d'] = mirror_boxes_3d(
-                boxes, input_dict['cam2img'], width)
+                boxes, input_dict['cam2img'], width,
+                input_dict.get(CENTER_PROJECTION_KEY, HOMOGENEOUS))
