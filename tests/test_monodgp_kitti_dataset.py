@@ -16,6 +16,7 @@ import pickle
 import cv2
 import numpy as np
 import pytest
+from mmdet3d.registry import DATASETS
 from mmdet3d.structures import CameraInstance3DBoxes, points_cam2img
 from mmengine.config import Config
 from mmengine.registry import init_default_scope
@@ -185,6 +186,25 @@ def test_training_reads_label_2_rows(fixture_root):
     np.testing.assert_allclose(ann['depths'], [car['depth'], ped['depth']])
 
 
+def test_only_the_first_50_label_rows_are_read(tmp_path):
+    """As the official code (50 target slots): rows past the 50th, even
+    trained classes, are not read; ``max_label_rows=None`` reads all."""
+    root = write_fixture(str(tmp_path))
+    path = osp.join(root, 'kitti_infos_train.pkl')
+    with open(path, 'rb') as f:
+        infos = pickle.load(f)
+    dont_care, = frame_rows()[2]
+    car = frame_rows()[0][0]
+    infos['data_list'][2]['instances'] = [dont_care] * 50 + [car, car]
+    with open(path, 'wb') as f:
+        pickle.dump(infos, f)
+    ann = build_dataset(root).get_data_info(2)['ann_info']
+    assert len(ann['gt_labels_3d']) == 0
+    ann = build_dataset(root,
+                        max_label_rows=None).get_data_info(2)['ann_info']
+    assert len(ann['gt_labels_3d']) == 2
+
+
 def test_cam_instances_switch_and_test_mode(fixture_root):
     car, _, _, ped = frame_rows()[0]
     expected = [cam_instance(car)['bbox'], cam_instance(ped)['bbox']]
@@ -243,6 +263,22 @@ def test_config_train_pipeline_on_empty_frames(fixture_root):
     dataset = build_dataset(fixture_root, pipeline=cfg.train_pipeline)
     np.random.seed(0)
     assert len(dataset[1]['data_samples'].gt_instances_3d.labels_3d) > 0
+
+
+def test_config_trains_on_frames_without_targets(fixture_root):
+    """As the official code: no other frame is drawn for an empty one."""
+    cfg = Config.fromfile(DATA_CFG)
+    ds_cfg = dict(cfg.train_dataloader.dataset, data_root=fixture_root)
+    ds_cfg['pipeline'] = [
+        dict(step, prob=0.0) if step['type'] == 'Mixup3D' else step
+        for step in ds_cfg['pipeline']
+    ]
+    init_default_scope('mmdet3d')
+    dataset = DATASETS.build(ds_cfg)
+    np.random.seed(0)
+    sample = dataset[1]['data_samples']
+    assert sample.metainfo['sample_idx'] == 1
+    assert len(sample.gt_instances_3d.labels_3d) == 0
 
 
 def test_dataset_is_passed_to_mixup(fixture_root):

@@ -28,12 +28,14 @@ from projects.MonoDGP.monodgp.datasets import (
     MonoDGPCenterFilter, MonoDGPLabelFilter, MonoDGPLoadImageFromFile,
     MonoDGPPhotoMetricDistortion, MonoDGPRandomFlip3D, MonoDGPRegionMask,
     PackMonoDGPInputs)
-from projects.MonoDGP.monodgp.datasets.transforms.affine_resize import \
-    warp_image
+from projects.MonoDGP.monodgp.datasets.transforms.affine_resize import (
+    affine_matrix, float32_point_affine, warp_image)
 from projects.MonoDGP.monodgp.datasets.transforms.center_projection import \
     project_centers
 from projects.MonoDGP.monodgp.datasets.transforms.flip import mirror_boxes_3d
 from projects.MonoDGP.monodgp.datasets.transforms.mixup3d import blend_images
+from projects.MonoDGP.monodgp.datasets.transforms.region_mask import \
+    paint_region_mask
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
 DATA_CFG = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs', '_base_',
@@ -152,7 +154,9 @@ def test_affine_test_time_maps_corners_and_scale():
     assert out['crop_scale'] == 1.0
     assert np.isclose(mat[0, 0], TEST_SCALE) and np.isclose(
         mat[1, 1], TEST_SCALE)
-    assert mat[0, 1] == 0 and mat[1, 0] == 0
+    # no rotation (the official map, solved from float32 points, has
+    # round-off there)
+    assert abs(mat[0, 1]) < 1e-12 and abs(mat[1, 0]) < 1e-12
     corners = np.array([[0, 0, 1], [IMG_W, 0, 1], [0, IMG_H, 1],
                         [IMG_W, IMG_H, 1], [IMG_W / 2, IMG_H / 2, 1]])
     half_h = TEST_SCALE * IMG_H / 2
@@ -204,6 +208,43 @@ def test_affine_random_crop_follows_official_draws_and_scales_depth():
         out['centers_2d'],
         (centre_in - [cx, cy]) * k + [INPUT_W / 2, INPUT_H / 2],
         atol=ATOL_PX)
+
+
+def test_affine_float32_points_as_the_official_map():
+    """The official map and inverse (float32 point pairs through
+    cv2.getAffineTransform) are within 1e-5 of the exact ones, and the
+    default warps with them; ``float32_points=False`` uses the exact map."""
+    center, crop_w = np.array([565.11, 195.0]), IMG_W * 1.035
+    exact = affine_matrix(center, crop_w, (INPUT_W, INPUT_H))
+    mat, inv = float32_point_affine(center, crop_w, (INPUT_W, INPUT_H))
+    assert 0 < np.abs(mat - exact).max() < 1e-5
+    assert 0 < np.abs(inv - np.linalg.inv(exact)).max() < 1e-5
+    np.testing.assert_array_equal(mat[2], [0, 0, 1])
+    img = random_image(0)
+    outs = {}
+    for float32_points, kwargs in ((True, {}),
+                                   (False, dict(float32_points=False))):
+        results = make_results([make_object((100, 150, 200, 250))], img=img)
+        np.random.seed(3)
+        outs[float32_points] = MonoDGPAffineResize(
+            random_crop=1.0, **kwargs)(results)
+    np.random.seed(3)  # the draws of the official crop
+    np.random.random()
+    crop_scale = np.clip(np.random.randn() * 0.05 + 1, 0.95, 1.05)
+    center = np.array([IMG_W, IMG_H]) / 2
+    for axis, size in enumerate((IMG_W, IMG_H)):
+        center[axis] += size * np.clip(np.random.randn() * 0.05, -0.1, 0.1)
+    mat, inv = float32_point_affine(center, IMG_W * crop_scale,
+                                    (INPUT_W, INPUT_H))
+    official = warp_image(img, mat, (INPUT_W, INPUT_H), 'pillow', inv)
+    np.testing.assert_array_equal(outs[True]['img'], official)
+    exact = affine_matrix(center, IMG_W * crop_scale, (INPUT_W, INPUT_H))
+    np.testing.assert_array_equal(outs[False]['img'],
+                                  warp_image(img, exact, (INPUT_W, INPUT_H),
+                                             'pillow'))
+    # one level apart at a few values
+    diff = np.abs(official.astype(int) - outs[False]['img'])
+    assert diff.max() == 1 and 0 < (diff > 0).mean() < 1e-3
 
 
 def test_affine_boxes_follow_the_image():
@@ -598,13 +639,30 @@ def test_region_mask_equals_painted_boxes():
     boxes = [(10.7, 20.2, 30.9, 40.5), (1270.2, 380.5, 1300, 400),
              (-30, -5, -2, 50), (-0.5, 100, 3.5, 102.9)]
     results = input_space_results(boxes, [(0, 0)] * 4)
-    mask = MonoDGPRegionMask()(results)['gt_region_mask']
+    mask = MonoDGPRegionMask()(copy.deepcopy(results))['gt_region_mask']
     expected = np.zeros((INPUT_H, INPUT_W), bool)
     expected[20:40, 10:30] = True
     expected[380:384, 1270:1280] = True
-    expected[100:102, 0:3] = True  # box 2 lies left of the input: nothing
+    expected[100:102, 0:3] = True
+    clipped = expected.copy()  # box 2 lies left of the input: nothing
+    # official: x2 = -2 is a negative slice end, columns [0, 1280 - 2)
+    expected[0:50, 0:INPUT_W - 2] = True
     assert mask.dtype == bool and mask.shape == (INPUT_H, INPUT_W)
     np.testing.assert_array_equal(mask, expected)
+    mask = MonoDGPRegionMask(clip_both_ends=True)(results)['gt_region_mask']
+    np.testing.assert_array_equal(mask, clipped)
+
+
+def test_region_mask_official_slices_of_boxes_off_the_input():
+    """Python slices of the official ``int(max(x1, 0)):int(min(x2, W))``."""
+    boxes = [(-30, -20, -0.5, -0.5),  # int(-0.5) = 0: empty slices
+             (1300, 390, 1400, 400),  # starts past the far edges: nothing
+             (-30, 300, 20, -1.5)]  # y2 = -1.5 -> rows [0, 384 - 1)
+    mask = paint_region_mask(boxes, INPUT_H, INPUT_W)
+    expected = np.zeros((INPUT_H, INPUT_W), bool)
+    expected[300:INPUT_H - 1, 0:20] = True
+    np.testing.assert_array_equal(mask, expected)
+    assert not paint_region_mask(boxes, INPUT_H, INPUT_W, True).any()
 
 
 def test_region_mask_painted_before_centre_filter():

@@ -34,6 +34,8 @@ LABEL_FIELDS = (('bbox_label', 'gt_bboxes_labels'), ('bbox_label_3d',
                                                      'gt_labels_3d'))
 #: Camera whose annotations are used.
 DEFAULT_CAM = 'CAM2'
+#: Label rows the official code reads per frame (its 50 target slots).
+MAX_LABEL_ROWS = 50
 
 
 class MixDatasetMixin:
@@ -113,7 +115,8 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
       IndexError on them in fov mode. With ``filter_empty_gt=True``
       (default) such frames, and frames the pipeline empties, are skipped
       in training as in mmdet3d (``prepare_data`` returns None and another
-      index is drawn).
+      index is drawn); the MonoDGP configs set False: the official code
+      trains on every frame of the split, with or without targets.
 
     - ``centers_2d`` and ``depths`` (the projected-centre and depth
       targets) are computed at load time from the 3D boxes' gravity
@@ -137,6 +140,10 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
             mmdet3d's ``cam_instances`` (False). Defaults to True.
         center_projection (str): 'camera_z' (official) or 'homogeneous'
             (mmdet3d). Defaults to 'camera_z'.
+        max_label_rows (int, optional): Read only the first rows of a
+            label_2 file, DontCare and other classes included, as the
+            official code (which has 50 target slots); None reads all.
+            Defaults to 50.
         **kwargs: Keyword arguments of ``KittiDataset``.
     """
 
@@ -144,10 +151,12 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
                  *args,
                  use_label_2d_boxes: bool = True,
                  center_projection: str = CAMERA_Z,
+                 max_label_rows: Optional[int] = MAX_LABEL_ROWS,
                  **kwargs) -> None:
         # NOTE: set before super().__init__, which parses the infos.
         self.use_label_2d_boxes = use_label_2d_boxes
         self.center_projection = check_center_projection(center_projection)
+        self.max_label_rows = max_label_rows
         super().__init__(*args, **kwargs)
 
     @property
@@ -240,7 +249,7 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
     def _parse_label_rows(self, info: dict) -> dict:
         """``ann_info`` from the label_2 rows, DontCare/other classes out."""
         rows = [
-            row for row in info['instances']
+            row for row in info['instances'][:self.max_label_rows]
             if self.label_mapping[row['bbox_label_3d']] >= 0
         ]
         if not rows:

@@ -62,7 +62,9 @@ train_pipeline = load_pipeline + [
         random_crop=0.5,
         scale=0.05,
         shift=0.05),
-    dict(type='MonoDGPRegionMask'),
+    # as official, a box that ends left of / above the input paints almost
+    # the whole width / height (a negative slice end); True: nothing
+    dict(type='MonoDGPRegionMask', clip_both_ends=False),
     dict(type='MonoDGPCenterFilter', max_objs=max_objs),
     dict(
         type='PackMonoDGPInputs',
@@ -94,6 +96,9 @@ train_dataloader = dict(
         metainfo=metainfo,
         box_type_3d='Camera',
         use_label_2d_boxes=True,
+        # as official: frames left without targets are trained on too;
+        # mmdet3d's default True draws another frame instead
+        filter_empty_gt=False,
         # centre target P2 . X / z and depth target z, as the official
         # Calibration.rect_to_img; 'homogeneous': mmdet3d's points_cam2img
         # (divide by z + P2[2, 3], depth target z + P2[2, 3])

@@ -8,7 +8,7 @@ official MonoDGP ``lib/datasets/kitti/{kitti_dataset,kitti_utils}.py``
 which, unlike this one, drops objects and maps to the feature-map size.
 """
 import copy
-from typing import Tuple
+from typing import Optional, Tuple
 
 import cv2
 import numpy as np
@@ -17,8 +17,8 @@ from mmdet3d.registry import TRANSFORMS
 from PIL import Image
 
 __all__ = [
-    'MonoDGPAffineResize', 'affine_matrix', 'apply_affine',
-    'affine_intrinsics'
+    'MonoDGPAffineResize', 'affine_matrix', 'float32_point_affine',
+    'apply_affine', 'affine_intrinsics'
 ]
 
 #: Network input (w, h) of the official MonoDGP.
@@ -54,6 +54,51 @@ def affine_matrix(center: np.ndarray, crop_width: float,
     return mat
 
 
+def _as_3x3(mat2x3: np.ndarray) -> np.ndarray:
+    """A 2x3 affine with the row (0, 0, 1) appended, float64."""
+    return np.vstack([mat2x3, [0.0, 0.0, 1.0]])
+
+
+def float32_point_affine(
+        center: np.ndarray, crop_width: float,
+        input_size: Tuple[int, int]) -> Tuple[np.ndarray, np.ndarray]:
+    """The map of :func:`affine_matrix` and its inverse, as the official
+    ``get_affine_transform(center, crop_size, 0, input_size, inv=1)``
+    computes them.
+
+    Each is solved by ``cv2.getAffineTransform`` from three point pairs
+    stored as float32: the crop centre and the input centre, the points
+    half a crop width / half an input width above them, and the third
+    corners of the right angles at the centres. The float32 rounding of
+    the crop centre and width puts the coefficients up to ~4e-6 off the
+    exact map (and the inverse off the exact inverse of the map), enough
+    to change the bilinear warp by one level at ~1e-4 of the image values.
+
+    Args:
+        center (np.ndarray): Crop centre (u, v) in original pixels.
+        crop_width (float): Crop width in original pixels.
+        input_size (tuple[int, int]): Network input (w, h).
+
+    Returns:
+        tuple[np.ndarray]: float64 3x3 ``mat`` (original -> input pixels)
+        and ``inv`` (input -> original pixels).
+    """
+    def right_angle_points(centre, half_width):
+        points = np.zeros((3, 2), np.float32)
+        points[0] = centre
+        points[1] = centre + np.array([0.0, -half_width])
+        # rotate (centre - up) by 90 degrees about ``up``, in float32
+        along = points[0] - points[1]
+        points[2] = points[1] + np.array([-along[1], along[0]], np.float32)
+        return points
+
+    src = right_angle_points(np.asarray(center, np.float64), crop_width / 2)
+    dst = right_angle_points(
+        np.asarray(input_size, np.float64) / 2, input_size[0] / 2)
+    return (_as_3x3(cv2.getAffineTransform(src, dst)),
+            _as_3x3(cv2.getAffineTransform(dst, src)))
+
+
 def apply_affine(points: np.ndarray, mat: np.ndarray) -> np.ndarray:
     """Apply a 3x3 affine to points.
 
@@ -85,8 +130,11 @@ def affine_intrinsics(cam2img, mat: np.ndarray):
     return proj.tolist() if isinstance(cam2img, list) else proj
 
 
-def warp_image(img: np.ndarray, mat: np.ndarray, input_size: Tuple[int, int],
-               backend: str) -> np.ndarray:
+def warp_image(img: np.ndarray,
+               mat: np.ndarray,
+               input_size: Tuple[int, int],
+               backend: str,
+               inv: Optional[np.ndarray] = None) -> np.ndarray:
     """Warp an image with bilinear sampling; outside pixels are 0.
 
     Args:
@@ -98,11 +146,13 @@ def warp_image(img: np.ndarray, mat: np.ndarray, input_size: Tuple[int, int],
             with ``INTER_LINEAR``, half-pixel aligned to PIL; it differs from
             PIL by OpenCV's 1/32-pixel fixed-point weights and at the border,
             where OpenCV blends with black and PIL clamps).
+        inv (np.ndarray, optional): 3x3 input -> original affine to sample
+            with; defaults to the inverse of ``mat``.
 
     Returns:
         np.ndarray: Warped image, shape (input_h, input_w, C).
     """
-    inv = np.linalg.inv(mat)[:2]
+    inv = (np.linalg.inv(mat) if inv is None else np.asarray(inv))[:2]
     if backend == 'pillow':
         out = Image.fromarray(img).transform(
             tuple(input_size),
@@ -136,8 +186,10 @@ class MonoDGPAffineResize(BaseTransform):
     uses the crop width (aspect kept) and has no rotation. Random numbers
     are drawn from numpy's global generator in the official order.
 
+    The map and the inverse the image is sampled with are built as the
+    official ``get_affine_transform`` builds them (``float32_points``).
     The image is warped bilinearly (see :func:`warp_image`); 2D boxes are
-    mapped by both corners and ``centers_2d`` by the same matrix, without
+    mapped by both corners and ``centers_2d`` by the map, without
     clipping (objects are filtered later by :class:`MonoDGPCenterFilter`);
     ``depths`` are multiplied by ``crop_scale`` (official
     ``depth_scale: 'normal'``, see the NOTE). As mmdet3d's ``Resize3D``,
@@ -183,6 +235,10 @@ class MonoDGPAffineResize(BaseTransform):
         shift (float): Centre-shift std as a fraction of the image size;
             the shift is clipped to twice that. Defaults to 0.05.
         backend (str): 'pillow' (official) or 'cv2'. Defaults to 'pillow'.
+        float32_points (bool): Build the map and the inverse the image is
+            sampled with from float32 point pairs, as the official code
+            (:func:`float32_point_affine`); False: the exact float64 map
+            (:func:`affine_matrix`) and its inverse. Defaults to True.
     """
 
     def __init__(self,
@@ -190,7 +246,8 @@ class MonoDGPAffineResize(BaseTransform):
                  random_crop: float = 0.0,
                  scale: float = 0.05,
                  shift: float = 0.05,
-                 backend: str = 'pillow') -> None:
+                 backend: str = 'pillow',
+                 float32_points: bool = True) -> None:
         assert 0.0 <= random_crop <= 1.0, random_crop
         assert backend in BACKENDS, backend
         self.input_size = tuple(int(v) for v in input_size)
@@ -198,6 +255,7 @@ class MonoDGPAffineResize(BaseTransform):
         self.scale = scale
         self.shift = shift
         self.backend = backend
+        self.float32_points = float32_points
 
     def _crop(self, img_size: np.ndarray) -> Tuple[np.ndarray, float, bool]:
         """Draw the crop centre and scale for an image of (w, h)."""
@@ -225,9 +283,14 @@ class MonoDGPAffineResize(BaseTransform):
         img_h, img_w = results['img'].shape[:2]
         img_size = np.array([img_w, img_h], dtype=np.float64)
         center, crop_scale, random_crop = self._crop(img_size)
-        mat = affine_matrix(center, img_w * crop_scale, self.input_size)
+        if self.float32_points:
+            mat, inv = float32_point_affine(center, img_w * crop_scale,
+                                            self.input_size)
+        else:
+            mat = affine_matrix(center, img_w * crop_scale, self.input_size)
+            inv = np.linalg.inv(mat)
         results['img'] = warp_image(results['img'], mat, self.input_size,
-                                    self.backend)
+                                    self.backend, inv)
         results['img_shape'] = results['img'].shape[:2]
         if 'gt_bboxes' in results:
             boxes = np.asarray(results['gt_bboxes']).reshape(-1, 2, 2)
@@ -248,4 +311,5 @@ class MonoDGPAffineResize(BaseTransform):
         """str: Return a string that describes the module."""
         return (f'{self.__class__.__name__}(input_size={self.input_size}, '
                 f'random_crop={self.random_crop}, scale={self.scale}, '
-                f'shift={self.shift}, backend={self.backend!r})')
+                f'shift={self.shift}, backend={self.backend!r}, '
+                f'float32_points={self.float32_points})')

@@ -160,9 +160,10 @@ class MonoDGPCenterFilter(BaseTransform):
     ``x1 <= u <= x2``, ``y1 <= v <= y2``; official ``clip_2d=False``).
     Then keeps at most ``max_objs`` objects, the first ones.
 
-    NOTE: the official code caps the loop at the first 50 label rows, before
-    any filter; capping after the filters differs only for frames with
-    more than 50 label rows.
+    NOTE: the official code reads only the first 50 label rows, before any
+    filter, as :class:`MonoDGPKittiDataset` (``max_label_rows``) does; a
+    Mixup3D pair has fewer than 50 rows together, so with those 50 rows
+    this cap drops nothing the official code keeps.
 
     Required Keys:
 
