@@ -16,12 +16,15 @@ import pickle
 import cv2
 import numpy as np
 import pytest
+from mmdet3d.registry import DATASETS
 from mmdet3d.structures import CameraInstance3DBoxes, points_cam2img
 from mmengine.config import Config
 from mmengine.registry import init_default_scope
 
 from projects.MonoDGP.monodgp.datasets import (MonoDGPKittiDataset,
                                                MonoDGPLoadLabelFields)
+from projects.MonoDGP.monodgp.datasets.transforms.center_projection import \
+    project_centers
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
 DATA_CFG = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs', '_base_',
@@ -58,6 +61,13 @@ def label_row(name, box, loc, dims, ry, truncated=0.0, occluded=0):
         score=0.0,
         index=0,
         group_id=0)
+
+
+def official_centre_depth(row):
+    """The official targets of a row: ``P2[:2] . [X, 1] / z`` and ``z``."""
+    x, y, z, _, h, _, _ = row['bbox_3d']
+    centre = np.array([x, y - h / 2, z, 1.0])
+    return (P2[:2] @ centre) / z, z
 
 
 def cam_instance(row, shrink=3.0):
@@ -161,9 +171,38 @@ def test_training_reads_label_2_rows(fixture_root):
     np.testing.assert_allclose(
         ann['gt_bboxes_3d'].tensor, [car['bbox_3d'], ped['bbox_3d']],
         rtol=1e-6)
+    # official targets: P2 . X / z and z (the infos hold mmdet3d's)
+    expected = [official_centre_depth(row) for row in (car, ped)]
+    np.testing.assert_allclose(
+        ann['centers_2d'], [uv for uv, _ in expected], atol=1e-4)
+    np.testing.assert_allclose(
+        ann['depths'], [z for _, z in expected], rtol=1e-7)
+    # one config line away: mmdet3d's points_cam2img, as the infos store
+    ann = build_dataset(
+        fixture_root,
+        center_projection='homogeneous').get_data_info(0)['ann_info']
     np.testing.assert_allclose(ann['centers_2d'],
                                [car['center_2d'], ped['center_2d']])
-    assert ann['depths'].shape == (2, )
+    np.testing.assert_allclose(ann['depths'], [car['depth'], ped['depth']])
+
+
+def test_only_the_first_50_label_rows_are_read(tmp_path):
+    """As the official code (50 target slots): rows past the 50th, even
+    trained classes, are not read; ``max_label_rows=None`` reads all."""
+    root = write_fixture(str(tmp_path))
+    path = osp.join(root, 'kitti_infos_train.pkl')
+    with open(path, 'rb') as f:
+        infos = pickle.load(f)
+    dont_care, = frame_rows()[2]
+    car = frame_rows()[0][0]
+    infos['data_list'][2]['instances'] = [dont_care] * 50 + [car, car]
+    with open(path, 'wb') as f:
+        pickle.dump(infos, f)
+    ann = build_dataset(root).get_data_info(2)['ann_info']
+    assert len(ann['gt_labels_3d']) == 0
+    ann = build_dataset(root,
+                        max_label_rows=None).get_data_info(2)['ann_info']
+    assert len(ann['gt_labels_3d']) == 2
 
 
 def test_cam_instances_switch_and_test_mode(fixture_root):
@@ -172,6 +211,8 @@ def test_cam_instances_switch_and_test_mode(fixture_root):
     dataset = build_dataset(fixture_root, use_label_2d_boxes=False)
     ann = dataset.get_data_info(0)['ann_info']
     np.testing.assert_allclose(ann['gt_bboxes'], expected)
+    np.testing.assert_allclose(
+        ann['depths'], [official_centre_depth(r)[1] for r in (car, ped)])
     loaded = MonoDGPLoadLabelFields()(dict(ann_info=ann))
     np.testing.assert_array_equal(loaded['truncated'], [0, 0])
     # test mode: mmdet3d's behaviour (cam_instances), empty frames parse
@@ -222,6 +263,22 @@ def test_config_train_pipeline_on_empty_frames(fixture_root):
     dataset = build_dataset(fixture_root, pipeline=cfg.train_pipeline)
     np.random.seed(0)
     assert len(dataset[1]['data_samples'].gt_instances_3d.labels_3d) > 0
+
+
+def test_config_trains_on_frames_without_targets(fixture_root):
+    """As the official code: no other frame is drawn for an empty one."""
+    cfg = Config.fromfile(DATA_CFG)
+    ds_cfg = dict(cfg.train_dataloader.dataset, data_root=fixture_root)
+    ds_cfg['pipeline'] = [
+        dict(step, prob=0.0) if step['type'] == 'Mixup3D' else step
+        for step in ds_cfg['pipeline']
+    ]
+    init_default_scope('mmdet3d')
+    dataset = DATASETS.build(ds_cfg)
+    np.random.seed(0)
+    sample = dataset[1]['data_samples']
+    assert sample.metainfo['sample_idx'] == 1
+    assert len(sample.gt_instances_3d.labels_3d) == 0
 
 
 def test_dataset_is_passed_to_mixup(fixture_root):
@@ -298,20 +355,23 @@ def test_demo_data_train_samples_are_consistent(tmp_path):
             flips.add(meta['flip'])
             centres = gt3d.centers_2d.numpy().astype(np.float64)
             # 3D boxes (original camera) project onto the original-pixel
-            # centres with the original intrinsics ...
+            # centres with the original intrinsics (official convention:
+            # divided by z), flipped or not ...
             gravity = gt3d.bboxes_3d.gravity_center.numpy()
-            proj = points_cam2img(gravity, np.asarray(meta['ori_cam2img']))
+            proj, _ = project_centers(gravity, meta['ori_cam2img'],
+                                      'camera_z')
             np.testing.assert_allclose(
-                _to_original(centres, meta['trans_mat']), proj, atol=0.05)
-            # ... and onto the input centres with cam2img, the projection
-            # of the packed image (what mmdet3d's visualiser draws with)
+                _to_original(centres, meta['trans_mat']), proj, atol=1e-3)
+            # ... and close to the input centres with cam2img, the
+            # projection of the packed image (what mmdet3d's visualiser
+            # draws with: divided by z + P2[2, 3])
             np.testing.assert_allclose(
                 points_cam2img(gravity, np.asarray(meta['cam2img'])),
-                centres, atol=0.05)
+                centres, atol=0.5)
             np.testing.assert_allclose(
                 gt3d.depths.numpy() / meta['crop_scale'],
                 gt3d.bboxes_3d.tensor[:, 2].numpy(),
-                atol=0.01)
+                rtol=1e-6)
             boxes = _to_original(
                 sample.gt_instances.bboxes.numpy().reshape(-1, 2, 2),
                 meta['trans_mat']).reshape(-1, 4)
