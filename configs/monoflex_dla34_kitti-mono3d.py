@@ -23,7 +23,9 @@ Settings that are guesses (no official mmdet3d 1.x config to check against):
 * augmentation: horizontal flip only (paper), no resize: the images keep
   their size and ``Det3DDataPreprocessor`` pads them to a multiple of 32.
   SMOKE's ``AffineResize`` is not used because ``MonoFlexHead`` reads
-  ``cam2img`` but not ``trans_mat`` (host facts 2.4).
+  ``cam2img`` but not ``trans_mat``.
+* scored as mmdet3d's ``KittiMetric`` scores (``MonoDGPKittiMetric`` with
+  ``protocol='mmdet3d'``: BEV / 3D AP on CPUs too).
 
 Known mmdet3d 1.4.0 defects, left in place (this file cannot fix code):
 ``MonoFlexHead.loss`` calls ``self.loss`` instead of ``self.loss_by_feat``
@@ -143,9 +145,11 @@ train_dataloader = dict(
 val_dataloader = dict(dataset=dict(data_root=data_root,
                                    pipeline=test_pipeline))
 test_dataloader = val_dataloader
+# mmdet3d's KittiMetric scoring (protocol='mmdet3d': projected 3D boxes
+# as 2D boxes), with BEV / 3D AP on CPUs too
 val_evaluator = dict(
-    type='KittiMetric', ann_file=data_root + 'kitti_infos_val.pkl',
-    metric='bbox')
+    type='MonoDGPKittiMetric', ann_file=data_root + 'kitti_infos_val.pkl',
+    metric='bbox', protocol='mmdet3d')
 test_evaluator = val_evaluator
 
 max_epochs = 72

@@ -3,11 +3,11 @@
 
 Differences from ``mmdet3d::pgd/pgd_r101-caffe_fpn_head-gn_4xb3-4x_kitti-mono3d.py``:
 
-* ``data_root='data/kitti/'`` with MonoDGP's info files and ``KittiMetric``
-  (``metric='bbox'``).
-* ``custom_imports`` loads the MonoDGP plugin, whose numba CPU port of the
-  rotated IoU lets ``KittiMetric`` run without CUDA.
-* Pipeline pitfall (host facts 2.4): ``mmdet.Resize`` rescales the image and
+* ``data_root='data/kitti/'`` with MonoDGP's info files, scored as
+  mmdet3d's ``KittiMetric`` scores (``MonoDGPKittiMetric`` with
+  ``protocol='mmdet3d'``, whose CPU rotated IoU gives BEV / 3D AP without
+  CUDA; ``custom_imports`` registers it).
+* Pipeline pitfall: ``mmdet.Resize`` rescales the image and
   2D boxes but not ``cam2img`` / ``centers_2d`` (a factor of up to 1.0135 on
   KITTI). It is replaced by mmdet3d's ``Resize3D``, which rescales both. The
   ``RandomFlip3D`` / ``cam2img[0][3]`` pitfall is left as in mmdet3d.
@@ -53,7 +53,9 @@ train_dataloader = dict(
 val_dataloader = dict(dataset=dict(data_root=data_root,
                                    pipeline=test_pipeline))
 test_dataloader = val_dataloader
+# mmdet3d's KittiMetric scoring (protocol='mmdet3d': projected 3D boxes
+# as 2D boxes), with BEV / 3D AP on CPUs too
 val_evaluator = dict(
-    type='KittiMetric', ann_file=data_root + 'kitti_infos_val.pkl',
-    metric='bbox')
+    type='MonoDGPKittiMetric', ann_file=data_root + 'kitti_infos_val.pkl',
+    metric='bbox', protocol='mmdet3d')
 test_evaluator = val_evaluator

@@ -86,7 +86,9 @@ def test_peer_config_settings(path):
     assert cfg.custom_imports['imports'] == ['projects.MonoDGP.monodgp']
     assert cfg.train_dataloader.dataset.data_root == 'data/kitti/'
     assert cfg.test_dataloader.dataset.data_root == 'data/kitti/'
-    assert cfg.val_evaluator.type == 'KittiMetric'
+    # mmdet3d's KittiMetric scoring, with the CPU rotated IoU
+    assert cfg.val_evaluator.type == 'MonoDGPKittiMetric'
+    assert cfg.val_evaluator.protocol == 'mmdet3d'
     assert cfg.test_evaluator.ann_file == 'data/kitti/kitti_infos_val.pkl'
     pipelines = (cfg.train_dataloader.dataset.pipeline,
                  cfg.test_dataloader.dataset.pipeline)

@@ -11,7 +11,7 @@ from mmengine.fileio import load
 from mmengine.registry import DefaultScope
 
 from model_utils import load_tool, make_demo_set
-import projects.MonoDGP.monodgp  # noqa: F401  (registers, CPU IoU)
+from projects.MonoDGP.monodgp.evaluation import cpu_rotate_iou
 
 CLASSES = ['Pedestrian', 'Cyclist', 'Car']
 # enough frames for >= 41 Cars in every KITTI difficulty (AP40 samples 40
@@ -20,6 +20,14 @@ NUM_VAL = 60
 #: About 1 cm and 1 mrad: mmdet3d's rotated-IoU kernel returns 1/3 for
 #: exactly identical yawed boxes (mmdet3d #2839 / #2910).
 SHIFT_M, SHIFT_RAD = 0.01, 0.001
+
+
+@pytest.fixture(autouse=True)
+def cpu_iou():
+    """mmdet3d's own KittiMetric, used directly here, needs the CPU rotated
+    IoU on machines without CUDA (MonoDGPKittiMetric takes it itself)."""
+    with cpu_rotate_iou():
+        yield
 
 
 @pytest.fixture(scope='module')

@@ -8,7 +8,7 @@
 Takes every labelled Car of the split as a prediction, moves it along its
 viewing ray by a factor ``exp(sigma * N(0, 1))`` (a relative depth error
 only: its projected centre, 2D box, dimensions and yaw stay exact), gives
-it a random score and evaluates with mmdet3d's ``KittiMetric``. Prints a
+it a random score and evaluates as mmdet3d's ``KittiMetric`` does. Prints a
 markdown table of Car BEV / 3D AP40 moderate at IoU 0.5 and 0.7 per sigma
 (mean over seeds): the depth precision a detector needs for a target AP.
 A model's own error to compare with is the standard deviation of
@@ -139,12 +139,13 @@ def depth_error_ap(ann_file: str, sigmas: Sequence[float],
         dict: ``{sigma: {metric key suffix: AP}}`` with the suffixes of
         :data:`COLUMNS`.
     """
-    from mmdet3d.evaluation import KittiMetric
     from mmengine.fileio import load
 
-    import projects.MonoDGP.monodgp  # noqa: F401  (CPU rotated IoU)
+    from projects.MonoDGP.monodgp.evaluation import MonoDGPKittiMetric
     infos = load(ann_file)['data_list']
-    metric = KittiMetric(ann_file=ann_file, metric='bbox')
+    # mmdet3d's KittiMetric scoring, with the CPU rotated IoU
+    metric = MonoDGPKittiMetric(
+        ann_file=ann_file, metric='bbox', protocol='mmdet3d')
     metric.dataset_meta = dict(classes=CLASSES)
     table = {}
     for sigma in sigmas:

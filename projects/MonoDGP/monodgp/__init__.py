@@ -2,9 +2,10 @@
 """MonoDGP (CVPR 2025) as an mmdetection3d 1.4 plugin.
 
 Importing this package registers every component in mmdet3d's registries
-(configs do it with ``custom_imports``; ``MonoDGPRunner`` reads and writes
-weights-only checkpoints) and gives mmdet3d's ``KittiMetric`` a CPU rotated
-IoU where numba sees no CUDA device.
+(configs do it with ``custom_imports``) and changes nothing else:
+``MonoDGPRunner`` (weights-only checkpoints) and ``MonoDGPKittiMetric``
+(mmdet3d's KITTI evaluation with a CPU rotated IoU where numba sees no CUDA
+device) do their part only where a config uses them.
 """
 from .checkpoint_loader import (CheckpointReadError, UnsafeCheckpointError,
                                 load_checkpoint_file)
@@ -17,7 +18,7 @@ from .datasets import (Mixup3D, MonoDGPAffineResize, MonoDGPAlphaTarget,
 from .depth_predictor import DepthPredictor
 from .engine import MonoDGPAdamW
 from .evaluation import (MonoDGPKittiMetric, WaymoMonoMetric,
-                         install_cpu_rotate_iou)
+                         cpu_rotate_iou, install_cpu_rotate_iou)
 from .geometry_error_coder import GeometryErrorCoder
 from .group_hungarian_assigner import GroupHungarianAssigner
 from .hooks import (CheckpointMatchHook, InterruptCheckpointHook,
@@ -32,10 +33,6 @@ from .monodgp_head import MonoDGPHead
 from .region_seg_head import RegionSegmentationHead
 from .runner import MonoDGPRunner
 
-# KittiMetric BEV/3D AP without CUDA; keeps the GPU kernel where numba
-# sees a device
-install_cpu_rotate_iou()
-
 __all__ = [
     'CheckpointReadError', 'UnsafeCheckpointError', 'load_checkpoint_file',
     'Mixup3D', 'MonoDGPAffineResize', 'MonoDGPAlphaTarget',
@@ -44,8 +41,9 @@ __all__ = [
     'MonoDGPPhotoMetricDistortion', 'MonoDGPRandomFlip3D',
     'MonoDGPRegionMask', 'PackMonoDGPInputs', 'MonoDGPWaymoDataset',
     'MonoDGPKittiMetric', 'WaymoMonoMetric', 'DepthPredictor',
-    'install_cpu_rotate_iou', 'GeometryErrorCoder', 'GroupHungarianAssigner',
-    'BoxAwareDeformableAttention', 'DepthGuidedDecoder3D', 'VisualDecoder2D',
+    'install_cpu_rotate_iou', 'cpu_rotate_iou', 'GeometryErrorCoder',
+    'GroupHungarianAssigner', 'BoxAwareDeformableAttention',
+    'DepthGuidedDecoder3D', 'VisualDecoder2D',
     'DepthMapFocalLoss', 'DimAwareL1Loss', 'HeadingBinLoss',
     'LaplacianDepthLoss', 'RegionDiceLoss', 'BoxSidesL1Cost',
     'Center3DL1Cost', 'MonoDGP', 'MonoDGPAdamW', 'MonoDGPHead',

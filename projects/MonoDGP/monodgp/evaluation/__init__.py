@@ -7,9 +7,9 @@ from .kitti_metric import (KITTI_LINE, MMDET3D_PROTOCOL, OFFICIAL_PROTOCOL,
                            kitti_aos, write_kitti_result)
 from .official_results import (OFFICIAL_KITTI_LINE, official_kitti_anno,
                                round_as_written)
-from .rotate_iou_cpu import (ROTATE_IOU_MODULE, cpu_rotate_iou_installed,
-                             install_cpu_rotate_iou, rotate_iou_cpu_eval,
-                             uninstall_cpu_rotate_iou)
+from .rotate_iou_cpu import (ROTATE_IOU_MODULE, cpu_rotate_iou,
+                             cpu_rotate_iou_installed, install_cpu_rotate_iou,
+                             rotate_iou_cpu_eval, uninstall_cpu_rotate_iou)
 from .waymo_mono_metric import WaymoMonoMetric, waymo_detection_metrics
 
 __all__ = [
@@ -18,6 +18,6 @@ __all__ = [
     'MMDET3D_PROTOCOL', 'OFFICIAL_KITTI_LINE',
     'official_kitti_anno', 'round_as_written', 'ROTATE_IOU_MODULE',
     'rotate_iou_cpu_eval', 'install_cpu_rotate_iou',
-    'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed',
+    'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed', 'cpu_rotate_iou',
     'WaymoMonoMetric', 'waymo_detection_metrics'
 ]

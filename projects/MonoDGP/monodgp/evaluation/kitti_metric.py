@@ -39,6 +39,7 @@ from mmdet3d.evaluation.metrics import KittiMetric
 from mmdet3d.registry import METRICS
 
 from .official_results import OFFICIAL_KITTI_LINE, official_kitti_anno
+from .rotate_iou_cpu import cpu_rotate_iou
 
 __all__ = [
     'MonoDGPKittiMetric', 'write_kitti_result', 'format_kitti_lines',
@@ -257,13 +258,16 @@ class MonoDGPKittiMetric(KittiMetric):
                        classes: Optional[List[str]] = None,
                        logger=None) -> Dict[str, float]:
         """mmdet3d's evaluation, plus AOS of the 3D entry under the
-        official protocol."""
-        ap_dict = super().kitti_evaluate(results_dict, gt_annos, metric,
-                                         classes, logger)
-        if self.protocol == OFFICIAL_PROTOCOL and ENTRY_3D in results_dict:
-            for key, ap in kitti_aos(gt_annos, results_dict[ENTRY_3D],
-                                     classes).items():
-                ap_dict[f'{ENTRY_3D}/{key}'] = ap
+        official protocol; the BEV / 3D overlaps run on the CPU where numba
+        sees no CUDA device (:func:`cpu_rotate_iou`, this call only)."""
+        with cpu_rotate_iou():
+            ap_dict = super().kitti_evaluate(results_dict, gt_annos, metric,
+                                             classes, logger)
+            if self.protocol == OFFICIAL_PROTOCOL and \
+                    ENTRY_3D in results_dict:
+                for key, ap in kitti_aos(gt_annos, results_dict[ENTRY_3D],
+                                         classes).items():
+                    ap_dict[f'{ENTRY_3D}/{key}'] = ap
         return ap_dict
 
 

@@ -30,26 +30,31 @@ This module re-implements the same computation for the CPU:
   all-float32 variant of this port differs from the simulator by up to ~1e-4
   in IoU for boxes tens of metres away (usually < 1e-6), and exactly
   identical yawed boxes can flip between 0, 1/3 and 1.
-* :func:`install_cpu_rotate_iou` makes mmdet3d's evaluation use it when CUDA
-  is not available, without importing (and so without compiling) the CUDA
-  module.
+* :func:`cpu_rotate_iou` makes mmdet3d's evaluation use it, for the
+  duration of a ``with`` block, where CUDA is not available, without
+  importing (and so without compiling) the CUDA module;
+  ``MonoDGPKittiMetric`` evaluates inside one. :func:`install_cpu_rotate_iou`
+  / :func:`uninstall_cpu_rotate_iou` do the same for a whole process, for
+  tools that ask for it.
 
 Known quirks of the kernel are reproduced on purpose, for instance the IoU of
 two identical yawed boxes is not always 1 (mmdet3d issues #2839 and #2910),
 and the kernel's point-in-box test treats a box with a zero side as an
 infinite strip.
 """
+import contextlib
 import math
 import sys
 import types
 from importlib.machinery import ModuleSpec
+from typing import Iterator
 
 import numba
 import numpy as np
 
 __all__ = [
     'ROTATE_IOU_MODULE', 'rotate_iou_cpu_eval', 'install_cpu_rotate_iou',
-    'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed'
+    'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed', 'cpu_rotate_iou'
 ]
 
 #: Full name of mmdet3d's CUDA module that :func:`install_cpu_rotate_iou`
@@ -448,3 +453,26 @@ def uninstall_cpu_rotate_iou():
         if parent is not None:
             setattr(parent, 'rotate_iou', previous)
     return True
+
+
+@contextlib.contextmanager
+def cpu_rotate_iou(force: bool = False) -> Iterator[bool]:
+    """mmdet3d's KITTI evaluation with the CPU rotated IoU, in a block.
+
+    Installs it as :func:`install_cpu_rotate_iou` does (where numba sees no
+    CUDA device, or always with ``force``) and, on leaving the block, takes
+    it out again if this call put it in: ``sys.modules`` is as before.
+
+    Args:
+        force (bool): See :func:`install_cpu_rotate_iou`. Defaults to False.
+
+    Yields:
+        bool: True when the CPU version is in effect inside the block.
+    """
+    was_installed = cpu_rotate_iou_installed()
+    active = install_cpu_rotate_iou(force)
+    try:
+        yield active
+    finally:
+        if active and not was_installed:
+            uninstall_cpu_rotate_iou()
