@@ -2,6 +2,7 @@
 """Shared helpers of the model tests: configs and tiny synthetic batches."""
 import importlib.util
 import math
+import os
 import os.path as osp
 
 import torch
@@ -26,6 +27,16 @@ def load_tool(name):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def official_waymo_python():
+    """Python of a venv with ``waymo-open-dataset``, or None.
+
+    ``WAYMO_VENV_PYTHON``, else ``wod-venv`` beside the checkout.
+    """
+    candidates = [os.environ.get('WAYMO_VENV_PYTHON'),
+                  osp.join(osp.dirname(REPO), 'wod-venv', 'bin', 'python')]
+    return next((c for c in candidates if c and osp.isfile(c)), None)
 
 
 def make_demo_set(root, num_train, num_val, num_test=0, workers=1,

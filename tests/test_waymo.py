@@ -178,3 +178,97 @@ def test_waymo_model_forward_768x512():
     pred = results[0].pred_instances_3d  # untrained: may be empty
     assert pred.bboxes_3d.tensor.shape[1:] == (7, )
     assert len(pred.bboxes_3d) == len(pred.scores_3d) == len(pred.labels_3d)
+
+
+def _fixture_info(split='train'):
+    """The fixture's first frame (a raw mmdet3d v1.4 Waymo info)."""
+    from mmengine.fileio import load
+    return load(osp.join(FIXTURE, f'waymo_infos_{split}.pkl'))
+
+
+def test_camera_boxes_give_the_lidar_heading():
+    """Camera -> vehicle frame recovers the LiDAR label's heading.
+
+    The fixture car's LiDAR heading is -0.213547; mmdet3d's simple rule
+    gives -0.210371 (3.2 mrad off), its ``correct_yaw`` -0.213581.
+    """
+    info = _fixture_info()['data_list'][0]
+    cam = info['cam_instances']['CAM_FRONT'][0]['bbox_3d']
+    lidar = np.asarray(info['instances'][0]['bbox_3d'], np.float64)
+    box = wmm.camera_to_waymo_boxes([cam],
+                                    info['images']['CAM_FRONT']['lidar2cam'])
+    assert box[0, wmm.HEADING] == pytest.approx(lidar[6], abs=1e-7)
+    np.testing.assert_allclose(box[0, :3], lidar[:3] + [0, 0, lidar[5] / 2],
+                               atol=1e-5)
+
+
+def test_camera_boxes_invert_mmdet3d_correct_yaw():
+    """Round trip through mmdet3d's LiDAR -> camera conversion (float32)."""
+    from projects.MonoDGP.monodgp.evaluation.waymo_synthetic import (
+        FRONT_LIDAR2CAM, waymo_to_camera_boxes)
+    rng = np.random.default_rng(0)
+    boxes = np.c_[rng.uniform(5, 60, (50, 1)), rng.uniform(-20, 20, (50, 1)),
+                  rng.uniform(0.5, 2, (50, 1)), rng.uniform(0.5, 5, (50, 3)),
+                  rng.uniform(-np.pi, np.pi, (50, 1))]
+    cam = waymo_to_camera_boxes(boxes, FRONT_LIDAR2CAM)
+    back = wmm.camera_to_waymo_boxes(cam, FRONT_LIDAR2CAM)
+    np.testing.assert_allclose(back[:, :6], boxes[:, :6], atol=1e-5)
+    diff = np.mod(back[:, 6] - boxes[:, 6] + np.pi, 2 * np.pi) - np.pi
+    assert np.abs(diff).max() < 1e-6
+
+
+def _metric_on(tmp_path, infos, **kwargs):
+    """A WaymoMonoMetric reading ``infos`` written to ``tmp_path``."""
+    import pickle
+    ann_file = str(tmp_path / 'infos.pkl')
+    with open(ann_file, 'wb') as f:
+        pickle.dump(infos, f)
+    metric = wmm.WaymoMonoMetric(ann_file=ann_file, **kwargs)
+    metric.dataset_meta = dict(classes=['Car', 'Pedestrian', 'Cyclist'])
+    return metric
+
+
+def test_cam_sync_misses_are_counted_and_recovered(tmp_path):
+    """A camera-synced box 1 m off: counted, point count from instances."""
+    infos = _fixture_info()
+    info = infos['data_list'][0]
+    for key in ('instances', 'cam_sync_instances'):
+        info[key][0]['num_lidar_pts'] = 4  # LEVEL_2
+    info['cam_sync_instances'][0]['bbox_3d'][0] += 1.0
+    metric = _metric_on(tmp_path, infos, cam_sync_instances=True)
+    gts = metric.load_ground_truths()
+    assert metric.match_counts == dict(total=1, unmatched=0, fallback=1,
+                                       no_points=0)
+    assert gts[0]['level'].tolist() == [2]
+    info['instances'][0]['bbox_3d'][0] += 1.0  # no LiDAR box matches
+    metric = _metric_on(tmp_path, infos, cam_sync_instances=True)
+    gts = metric.load_ground_truths()
+    assert metric.match_counts['unmatched'] == 1
+    assert gts[0]['level'].tolist() == [1]
+
+
+def test_ground_truths_without_points_are_dropped(tmp_path):
+    """As the official tool, a ground truth with 0 LiDAR points is out."""
+    infos = _fixture_info()
+    infos['data_list'][0]['instances'][0]['num_lidar_pts'] = 0
+    metric = _metric_on(tmp_path, infos)
+    gts = metric.load_ground_truths()
+    assert len(gts[0]['box']) == 0 and metric.match_counts['no_points'] == 1
+
+
+def test_metric_on_synthetic_infos_matches_direct_metrics(tmp_path):
+    """compute_metrics on written infos = the protocol on its own boxes."""
+    from projects.MonoDGP.monodgp.evaluation.waymo_synthetic import (
+        synthetic_waymo_frames, synthetic_waymo_infos)
+    preds, gts = synthetic_waymo_frames(30, seed=3)
+    infos, results = synthetic_waymo_infos(preds, gts)
+    metric = _metric_on(tmp_path, infos, vehicle_iou_thrs=(0.7, 0.5))
+    res = metric.compute_metrics(results)
+    direct = wmm.waymo_detection_metrics(preds, gts, {1: 0.5, 2: 0.5, 4: 0.5})
+    for key, value in direct.items():
+        base, _, shard = key.partition(' [')
+        shard = f' [{shard}' if shard else ''
+        assert res[f'{base}@0.5{shard}'] == pytest.approx(value, abs=1e-3)
+    assert metric.match_counts == dict(
+        total=sum(len(g['type']) for g in gts), unmatched=0, fallback=0,
+        no_points=0)

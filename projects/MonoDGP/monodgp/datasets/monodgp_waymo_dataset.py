@@ -11,7 +11,9 @@ alpha, and no LiDAR point count (only the LiDAR ``instances`` /
 level rule reduces to the box-height rule), attaches to every camera
 instance the ``num_lidar_pts`` of the LiDAR instance it was projected from
 (matched by centre and size) and derives the Waymo difficulty level from
-it (LEVEL_2 iff at most 5 points).
+it (LEVEL_2 iff at most 5 points). mmdet3d's infos keep no annotator
+difficulty flag (the official tool's ``detection_difficulty_level``, used
+where set), so the level comes from the point count alone.
 """
 from typing import List
 
@@ -23,7 +25,8 @@ from .monodgp_kitti_dataset import MixDatasetMixin
 
 __all__ = [
     'MonoDGPWaymoDataset', 'WAYMO_LEVEL_1', 'WAYMO_LEVEL_2',
-    'UNKNOWN_NUM_PTS', 'waymo_cam_instances', 'difficulty_from_num_pts'
+    'UNKNOWN_NUM_PTS', 'waymo_cam_instances', 'difficulty_from_num_pts',
+    'lidar_point_counts', 'MATCH_NONE', 'MATCH_PRIMARY', 'MATCH_FALLBACK'
 ]
 
 #: Waymo difficulty levels (``label_pb2.Label.DifficultyLevel``).
@@ -57,33 +60,89 @@ def difficulty_from_num_pts(num_pts: np.ndarray) -> np.ndarray:
     return np.where(is_level_2, WAYMO_LEVEL_2, WAYMO_LEVEL_1).astype(np.int64)
 
 
-def _cam_box_to_lidar(bbox_3d: list, lidar2cam: np.ndarray) -> np.ndarray:
-    """Camera box (x, y, z, l, h, w, ry) -> LiDAR (centre, l, w, h)."""
-    x, y, z, length, height, width = np.asarray(bbox_3d[:6], np.float64)
-    centre_cam = np.array([x, y - height / 2, z, 1.0])
-    centre = (np.linalg.inv(lidar2cam) @ centre_cam)[:3]
-    return np.concatenate([centre, [length, width, height]])
+#: Where a camera instance's point count came from
+#: (:func:`lidar_point_counts`).
+MATCH_NONE, MATCH_PRIMARY, MATCH_FALLBACK = range(3)
 
 
-def _lidar_box(instance: dict) -> np.ndarray:
-    """LiDAR instance box -> (gravity centre, l, w, h)."""
-    x, y, z, length, width, height = np.asarray(instance['bbox_3d'][:6],
-                                                np.float64)
-    return np.array([x, y, z + height / 2, length, width, height])
+def _cam_boxes_to_lidar(cam_instances: List[dict],
+                        lidar2cam: np.ndarray) -> np.ndarray:
+    """Camera boxes (x, y, z, l, h, w, ry) -> (N, 6) LiDAR centre, l, w, h."""
+    boxes = np.array([c['bbox_3d'][:6] for c in cam_instances],
+                     np.float64).reshape(-1, 6)
+    cam2lidar = np.linalg.inv(lidar2cam)
+    centre = boxes[:, :3].copy()
+    centre[:, 1] -= boxes[:, 4] / 2
+    out = np.empty((len(boxes), 6))
+    out[:, :3] = centre @ cam2lidar[:3, :3].T + cam2lidar[:3, 3]
+    out[:, 3:] = boxes[:, [3, 5, 4]]
+    return out
 
 
-def _match_num_pts(cam_instance: dict, lidar_boxes: np.ndarray,
-                   lidar_pts: np.ndarray, lidar2cam: np.ndarray) -> int:
-    """``num_lidar_pts`` of the LiDAR box a camera box comes from."""
-    if len(lidar_boxes) == 0:
-        return UNKNOWN_NUM_PTS
-    box = _cam_box_to_lidar(cam_instance['bbox_3d'], lidar2cam)
-    centre_err = np.linalg.norm(lidar_boxes[:, :3] - box[:3], axis=1)
-    size_err = np.abs(lidar_boxes[:, 3:] - box[3:]).max(axis=1)
+def _lidar_boxes(instances: List[dict]) -> np.ndarray:
+    """LiDAR instance boxes -> (N, 6) gravity centre, l, w, h."""
+    boxes = np.array([i['bbox_3d'][:6] for i in instances],
+                     np.float64).reshape(-1, 6)
+    boxes[:, 2] += boxes[:, 5] / 2
+    return boxes
+
+
+def _match_num_pts(boxes: np.ndarray, instances: List[dict]) -> np.ndarray:
+    """(N, ) ``num_lidar_pts`` of the nearest matching instance, or -1."""
+    out = np.full(len(boxes), UNKNOWN_NUM_PTS, np.int64)
+    if len(boxes) == 0 or not instances:
+        return out
+    lidar = _lidar_boxes(instances)
+    pts = np.array(
+        [i.get('num_lidar_pts', UNKNOWN_NUM_PTS) for i in instances],
+        np.int64)
+    centre_err = np.linalg.norm(boxes[:, None, :3] - lidar[None, :, :3],
+                                axis=-1)
+    size_err = np.abs(boxes[:, None, 3:] - lidar[None, :, 3:]).max(-1)
     ok = (centre_err <= MATCH_CENTER_TOL) & (size_err <= MATCH_SIZE_TOL)
-    if not ok.any():
-        return UNKNOWN_NUM_PTS
-    return int(lidar_pts[np.flatnonzero(ok)[np.argmin(centre_err[ok])]])
+    nearest = np.where(ok, centre_err, np.inf).argmin(1)
+    matched = ok.any(1)
+    out[matched] = pts[nearest[matched]]
+    return out
+
+
+def lidar_point_counts(info: dict,
+                       cam_key: str = DEFAULT_CAM,
+                       cam_sync_instances: bool = False):
+    """``num_lidar_pts`` of each camera instance, from its LiDAR box.
+
+    A camera instance is matched to the LiDAR instance (``instances``, or
+    ``cam_sync_instances`` if asked) whose gravity centre is within
+    ``MATCH_CENTER_TOL`` of the camera box's and whose sizes agree to
+    ``MATCH_SIZE_TOL``; the nearest wins. mmdet3d derives the camera
+    instances from ``instances``; a camera-synced box of a moving object
+    can lie farther than the tolerance from it, so with
+    ``cam_sync_instances`` the instances left unmatched are matched
+    against ``instances`` as a fallback (same objects, same counts).
+
+    Args:
+        info (dict): Raw mmdet3d v1.4 Waymo info (one frame).
+        cam_key (str): Camera. Defaults to 'CAM_FRONT'.
+        cam_sync_instances (bool): Match against ``cam_sync_instances``
+            first. Defaults to False.
+
+    Returns:
+        tuple[np.ndarray, np.ndarray]: (N, ) int64 point counts (-1 if
+        nothing matches) and (N, ) int64 match source (``MATCH_NONE``,
+        ``MATCH_PRIMARY``, ``MATCH_FALLBACK``) of the camera instances.
+    """
+    cam = info.get('cam_instances', {}).get(cam_key, [])
+    lidar2cam = np.asarray(info['images'][cam_key]['lidar2cam'], np.float64)
+    boxes = _cam_boxes_to_lidar(cam, lidar2cam)
+    primary = 'cam_sync_instances' if cam_sync_instances else 'instances'
+    num_pts = _match_num_pts(boxes, info.get(primary) or [])
+    source = np.where(num_pts == UNKNOWN_NUM_PTS, MATCH_NONE, MATCH_PRIMARY)
+    if cam_sync_instances:
+        missed = num_pts == UNKNOWN_NUM_PTS
+        num_pts[missed] = _match_num_pts(boxes[missed],
+                                         info.get('instances') or [])
+        source[missed & (num_pts != UNKNOWN_NUM_PTS)] = MATCH_FALLBACK
+    return num_pts, source
 
 
 def waymo_cam_instances(info: dict,
@@ -91,40 +150,28 @@ def waymo_cam_instances(info: dict,
                         cam_sync_instances: bool = False) -> List[dict]:
     """Camera instances of ``cam_key`` with the Waymo label fields added.
 
-    Adds ``truncated`` (0.0), ``occluded`` (0), ``num_lidar_pts`` (matched
-    from the LiDAR instances, -1 if none matches) and ``difficulty`` (Waymo
-    level, :func:`difficulty_from_num_pts`) to copies of
+    Adds ``truncated`` (0.0), ``occluded`` (0), ``num_lidar_pts``
+    (:func:`lidar_point_counts`, -1 if none matches) and ``difficulty``
+    (Waymo level, :func:`difficulty_from_num_pts`) to copies of
     ``info['cam_instances'][cam_key]``.
 
     Args:
         info (dict): Raw mmdet3d v1.4 Waymo info (one frame).
         cam_key (str): Camera. Defaults to 'CAM_FRONT'.
         cam_sync_instances (bool): Match against ``cam_sync_instances``
-            instead of ``instances``. Defaults to False.
+            first. Defaults to False.
 
     Returns:
         list[dict]: The augmented camera instances.
     """
-    key = 'cam_sync_instances' if cam_sync_instances else 'instances'
-    lidar_instances = info.get(key) or []
-    lidar_boxes = np.array([_lidar_box(i) for i in lidar_instances],
-                           np.float64).reshape(-1, 6)
-    lidar_pts = np.array(
-        [i.get('num_lidar_pts', UNKNOWN_NUM_PTS) for i in lidar_instances],
-        np.int64)
-    lidar2cam = np.asarray(info['images'][cam_key]['lidar2cam'], np.float64)
-    instances = []
-    for cam_instance in info.get('cam_instances', {}).get(cam_key, []):
-        num_pts = _match_num_pts(cam_instance, lidar_boxes, lidar_pts,
-                                 lidar2cam)
-        instances.append(
-            dict(
-                cam_instance,
-                truncated=0.0,
-                occluded=0,
-                num_lidar_pts=num_pts,
-                difficulty=int(difficulty_from_num_pts([num_pts])[0])))
-    return instances
+    num_pts, _ = lidar_point_counts(info, cam_key, cam_sync_instances)
+    levels = difficulty_from_num_pts(num_pts)
+    return [
+        dict(cam_instance, truncated=0.0, occluded=0,
+             num_lidar_pts=int(pts), difficulty=int(level))
+        for cam_instance, pts, level in zip(
+            info.get('cam_instances', {}).get(cam_key, []), num_pts, levels)
+    ]
 
 
 @DATASETS.register_module()

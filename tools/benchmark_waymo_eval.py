@@ -1,0 +1,62 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Time the CPU Waymo metric beside the official op on a synthetic set.
+
+    python tools/benchmark_waymo_eval.py [--frames 13000] [--boxes 10]
+        [--vehicle-iou-thrs 0.7] [--waymo-venv-python PATH] [--cpus 1]
+        [--json PATH]
+
+Builds one synthetic Waymo front-camera set (every range bin, objects at
+the 30 / 50 m edges, LEVEL_2, duplicates, pi flips, wrong classes, scores
+on the cutoff grid, empty frames), times ``WaymoMonoMetric.compute_metrics``
+and, with ``--waymo-venv-python``, the official op on the same boxes, each
+in a child process pinned to ``--cpus``, and prints a markdown table
+(time, peak memory, largest AP / APH difference). See
+``projects/MonoDGP/monodgp/evaluation/waymo_eval_benchmark.py``.
+"""
+import argparse
+import json
+import os
+import os.path as osp
+import platform
+import sys
+
+sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--frames', type=int, default=13000)
+    parser.add_argument('--boxes', type=int, default=10,
+                        help='mean ground truths per frame')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--vehicle-iou-thrs', type=float, nargs='+',
+                        default=[0.7])
+    parser.add_argument('--waymo-venv-python',
+                        help='python of a venv with waymo-open-dataset')
+    parser.add_argument('--cpus', type=int, nargs='+', default=[1],
+                        help='CPUs the children are pinned to (-1: none)')
+    parser.add_argument('--json', help='also write the report here')
+    return parser.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    from projects.MonoDGP.monodgp.evaluation.waymo_eval_benchmark import (
+        benchmark_waymo_eval, format_report)
+    cpus = None if args.cpus == [-1] else args.cpus
+    report = benchmark_waymo_eval(args.frames, args.boxes, args.seed,
+                                  args.vehicle_iou_thrs,
+                                  args.waymo_venv_python, cpus)
+    pinned = ('unpinned' if cpus is None else
+              f'pinned to CPU {",".join(map(str, cpus))}')
+    machine = (f'{platform.processor() or platform.machine()}, '
+               f'{os.cpu_count()} CPUs, {pinned}, load average '
+               f'{os.getloadavg()[0]:.2f} at the end')
+    print('\n'.join(format_report(report, machine)))
+    if args.json:
+        with open(args.json, 'w') as f:
+            json.dump(report, f, indent=1)
+
+
+if __name__ == '__main__':
+    main()
