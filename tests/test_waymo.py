@@ -12,6 +12,8 @@ from mmengine.config import Config
 from projects.MonoDGP.monodgp.datasets import monodgp_waymo_dataset  # noqa
 from projects.MonoDGP.monodgp.evaluation import waymo_mono_metric as wmm
 
+from model_utils import official_waymo_python
+
 __all__ = []
 
 register_all_modules()
@@ -272,3 +274,17 @@ def test_metric_on_synthetic_infos_matches_direct_metrics(tmp_path):
     assert metric.match_counts == dict(
         total=sum(len(g['type']) for g in gts), unmatched=0, fallback=0,
         no_points=0)
+
+
+@pytest.mark.skipif(official_waymo_python() is None,
+                    reason='no venv with waymo-open-dataset')
+def test_metric_with_official_op_gives_the_same(tmp_path):
+    """``waymo_venv_python``: the official op, same keys and values."""
+    from projects.MonoDGP.monodgp.evaluation.waymo_synthetic import (
+        synthetic_waymo_frames, synthetic_waymo_infos)
+    infos, results = synthetic_waymo_infos(*synthetic_waymo_frames(20))
+    ours = _metric_on(tmp_path, infos, vehicle_iou_thrs=(0.7, 0.5))
+    official = _metric_on(tmp_path, infos, vehicle_iou_thrs=(0.7, 0.5),
+                          waymo_venv_python=official_waymo_python())
+    expected = ours.compute_metrics(results)
+    assert official.compute_metrics(results) == expected
