@@ -268,9 +268,8 @@ def test_metric_on_synthetic_infos_matches_direct_metrics(tmp_path):
     res = metric.compute_metrics(results)
     direct = wmm.waymo_detection_metrics(preds, gts, {1: 0.5, 2: 0.5, 4: 0.5})
     for key, value in direct.items():
-        base, _, shard = key.partition(' [')
-        shard = f' [{shard}' if shard else ''
-        assert res[f'{base}@0.5{shard}'] == pytest.approx(value, abs=1e-3)
+        got = res[wmm.metric_key(key, 0.5, 0.5)]
+        assert got == pytest.approx(value, abs=1e-3)
     assert metric.match_counts == dict(
         total=sum(len(g['type']) for g in gts), unmatched=0, fallback=0,
         no_points=0)

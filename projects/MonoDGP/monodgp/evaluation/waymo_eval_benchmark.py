@@ -24,8 +24,7 @@ import tempfile
 import time
 from typing import Dict, List, Optional, Sequence
 
-import numpy as np
-
+from .waymo_mono_metric import WaymoMonoMetric, metric_key
 from .waymo_official_op import run_official_op
 from .waymo_synthetic import synthetic_waymo_frames, synthetic_waymo_infos
 
@@ -59,7 +58,6 @@ def time_plugin_metric(ann_file: str, results_file: str, out_file: str,
     from mmengine.logging import MMLogger
     torch.set_num_threads(1)
     MMLogger.get_instance('waymo_eval_benchmark', log_level='WARNING')
-    from .waymo_mono_metric import WaymoMonoMetric
     thrs = tuple(float(t) for t in vehicle_iou_thrs.split(','))
     with open(results_file, 'rb') as f:
         results = pickle.load(f)
@@ -160,13 +158,9 @@ def benchmark_waymo_eval(num_frames: int = 13000,
 def _max_abs_diff(plugin: Dict[str, float], official: Dict[str, float],
                   vehicle_thr: float) -> float:
     """Largest |plugin - official| over the official's keys."""
-    diffs = []
-    for key, value in official.items():
-        thr = vehicle_thr if key.startswith('Vehicle') else _OTHER_IOU_THR
-        base, _, shard = key.partition(' [')
-        shard = f' [{shard}' if shard else ''
-        diffs.append(abs(plugin[f'{base}@{thr}{shard}'] - value))
-    return float(np.max(diffs))
+    return float(
+        max(abs(plugin[metric_key(key, vehicle_thr, _OTHER_IOU_THR)] - value)
+            for key, value in official.items()))
 
 
 def format_report(report: Dict, machine: str) -> List[str]:

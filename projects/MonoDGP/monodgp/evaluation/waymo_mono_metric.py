@@ -51,6 +51,7 @@ __all__ = [
     'WaymoMonoMetric', 'waymo_detection_metrics', 'official_waymo_metrics',
     'boxes_iou_3d', 'bev_corners', 'bev_intersection',
     'mean_average_precision', 'heading_accuracy', 'camera_to_waymo_boxes',
+    'metric_key',
     'WAYMO_TYPES', 'RANGE_BINS', 'TYPE_NAMES', 'DEFAULT_IOU_THRS',
     'SCORE_CUTOFFS', 'CX', 'CY', 'CZ', 'LEN', 'WID', 'HGT', 'HEADING'
 ]
@@ -116,6 +117,22 @@ def camera_to_waymo_boxes(boxes_cam: np.ndarray,
                                       boxes[:, CAM_RY])
     out[:, CZ] += out[:, HGT] / 2  # bottom centre -> gravity centre
     return out
+
+
+def metric_key(key: str, vehicle_thr: float, other_thr: float) -> str:
+    """The metric's name of a protocol key: the IoU threshold added.
+
+    Args:
+        key (str): e.g. ``'Vehicle/L1 AP3D [30, 50)'``.
+        vehicle_thr (float): Vehicle threshold.
+        other_thr (float): Pedestrian / cyclist threshold.
+
+    Returns:
+        str: e.g. ``'Vehicle/L1 AP3D@0.7 [30, 50)'``.
+    """
+    thr = vehicle_thr if key.startswith('Vehicle') else other_thr
+    base, _, shard = key.partition(' [')
+    return f'{base}@{thr}' + (f' [{shard}' if shard else '')
 
 
 def _split(arrays: Dict[str, np.ndarray], sizes: Sequence[int]) -> List[dict]:
@@ -340,20 +357,19 @@ class WaymoMonoMetric(BaseMetric):
         preds, gts = self.waymo_frames(results)
         thr_sets = [{1: thr, 2: self.other_iou_thr, 4: self.other_iou_thr}
                     for thr in self.vehicle_iou_thrs]
-        if self.waymo_venv_python:
+        if not thr_sets:
+            outs = []
+        elif self.waymo_venv_python:
             outs = [out['metrics'] for out in run_official_op(
                 preds, gts, thr_sets, self.waymo_venv_python)]
         else:
             evaluator = WaymoDetectionEval(preds, gts, tuple(thr_sets[0]))
             outs = [evaluator.metrics(thrs) for thrs in thr_sets]
-        metrics = {}
-        for thr, out in zip(self.vehicle_iou_thrs, outs):
-            for key, value in out.items():
-                key_thr = thr if key.startswith('Vehicle') else \
-                    self.other_iou_thr
-                base, _, shard = key.partition(' [')
-                shard = f' [{shard}' if shard else ''
-                metrics[f'{base}@{key_thr}{shard}'] = value
+        metrics = {
+            metric_key(key, thr, self.other_iou_thr): value
+            for thr, out in zip(self.vehicle_iou_thrs, outs)
+            for key, value in out.items()
+        }
         MMLogger.get_current_instance().info(
             '\n'.join(f'{k}: {v:.4f}' for k, v in metrics.items()))
         return metrics
