@@ -17,10 +17,10 @@ import argparse
 import json
 import os
 import os.path as osp
-import platform
 import sys
 
-sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+TOOLS = osp.dirname(osp.abspath(__file__))
+sys.path[:0] = [osp.dirname(TOOLS), TOOLS]
 
 
 def parse_args(argv=None):
@@ -41,6 +41,7 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
+    from benchmark_kitti_eval import cpu_model
     from projects.MonoDGP.monodgp.evaluation.waymo_eval_benchmark import (
         benchmark_waymo_eval, format_report)
     cpus = None if args.cpus == [-1] else args.cpus
@@ -49,9 +50,8 @@ def main(argv=None):
                                   args.waymo_venv_python, cpus)
     pinned = ('unpinned' if cpus is None else
               f'pinned to CPU {",".join(map(str, cpus))}')
-    machine = (f'{platform.processor() or platform.machine()}, '
-               f'{os.cpu_count()} CPUs, {pinned}, load average '
-               f'{os.getloadavg()[0]:.2f} at the end')
+    machine = (f'{cpu_model()}, {os.cpu_count()} CPUs, {pinned}, load '
+               f'average {os.getloadavg()[0]:.2f} at the end')
     print('\n'.join(format_report(report, machine)))
     if args.json:
         with open(args.json, 'w') as f:
