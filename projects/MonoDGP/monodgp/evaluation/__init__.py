@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Evaluation: a CPU path for mmdet3d's KITTI BEV/3D overlaps, a
 KittiMetric with the official MonoDGP protocol (its result files) or
-mmdet3d's, and a CPU Waymo metric."""
+mmdet3d's, and a CPU Waymo metric that reproduces the official op."""
 from .kitti_metric import (KITTI_LINE, MMDET3D_PROTOCOL, OFFICIAL_PROTOCOL,
                            PROTOCOLS, MonoDGPKittiMetric, format_kitti_lines,
                            kitti_aos, write_kitti_result)
@@ -10,7 +10,8 @@ from .official_results import (OFFICIAL_KITTI_LINE, official_kitti_anno,
 from .rotate_iou_cpu import (ROTATE_IOU_MODULE, cpu_rotate_iou,
                              cpu_rotate_iou_installed, install_cpu_rotate_iou,
                              rotate_iou_cpu_eval, uninstall_cpu_rotate_iou)
-from .waymo_mono_metric import WaymoMonoMetric, waymo_detection_metrics
+from .waymo_detection_eval import WaymoDetectionEval, waymo_detection_metrics
+from .waymo_mono_metric import WaymoMonoMetric
 
 __all__ = [
     'MonoDGPKittiMetric', 'write_kitti_result', 'format_kitti_lines',
@@ -19,5 +20,5 @@ __all__ = [
     'official_kitti_anno', 'round_as_written', 'ROTATE_IOU_MODULE',
     'rotate_iou_cpu_eval', 'install_cpu_rotate_iou',
     'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed', 'cpu_rotate_iou',
-    'WaymoMonoMetric', 'waymo_detection_metrics'
+    'WaymoMonoMetric', 'WaymoDetectionEval', 'waymo_detection_metrics'
 ]
