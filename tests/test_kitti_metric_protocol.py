@@ -18,6 +18,7 @@ from model_utils import REPO, load_tool, make_demo_set
 from projects.MonoDGP.monodgp.converters.kitti_mono import \
     create_kitti_mono_infos
 from projects.MonoDGP.monodgp.evaluation import (MonoDGPKittiMetric,
+                                                 cpu_rotate_iou,
                                                  round_as_written)
 
 CLASSES = ['Pedestrian', 'Cyclist', 'Car']
@@ -165,8 +166,10 @@ def test_mmdet3d_protocol_is_mmdet3d_kittimetric(demo_ann_file):
     ours = evaluate(
         MonoDGPKittiMetric(ann_file=demo_ann_file, protocol='mmdet3d'),
         noisy_predictions(demo_ann_file))
-    theirs = evaluate(
-        KittiMetric(ann_file=demo_ann_file), noisy_predictions(demo_ann_file))
+    with cpu_rotate_iou():  # mmdet3d's KittiMetric on a CPU needs it
+        theirs = evaluate(
+            KittiMetric(ann_file=demo_ann_file),
+            noisy_predictions(demo_ann_file))
     assert ours == theirs
     assert not any('AOS' in key for key in ours)
 
