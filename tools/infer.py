@@ -4,6 +4,7 @@
     python tools/infer.py IMAGE --calib CALIB --config CONFIG \
         --checkpoint CKPT --out-dir DIR [--score-thr T] [--device cpu] \
         [--trust-checkpoint] [--cfg-options model.backbone.depth=18 ...]
+        [--backend torch|onnxruntime|openvino] [--threads N]
     python tools/infer.py IMAGE --calib-matrix FX 0 CX 0 FY CY 0 0 1 ...
 
 CALIB is a KITTI calib file (its ``P2`` line) or a text file with a 3x3 or
@@ -25,6 +26,14 @@ T (the model's own threshold, ``model.test_cfg.score_thr``: the official
 0.2 unless the config says otherwise), as ``tools/test.py --score-thr``.
 The score written and drawn is the official ranking score, class
 probability x exp(-log sigma) of the depth, which can exceed 1.
+
+``--backend onnxruntime|openvino`` runs a graph of
+``tools/deployment/export_onnx.py`` instead (``--checkpoint`` is then the
+``.onnx``, exported from CONFIG at its input size; the packages of
+``requirements/deploy.txt``); the config's pipeline and preprocessor make
+the input and a numpy function decodes, so the files are those of the
+torch model. ``--cfg-options model.inference_precision=bf16`` runs the
+torch model in bfloat16 (see ``projects/MonoDGP/monodgp/precision.py``).
 
 The checkpoint must give every weight of the config's model. Bad input (a
 calib that cannot be a camera, a bad image, a missing, unsafe or foreign
@@ -55,6 +64,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         argparse.Namespace: Parsed arguments.
     """
     from projects.MonoDGP.monodgp.apis.cli import add_debug_argument
+    from projects.MonoDGP.monodgp.deployment.runtimes import BACKENDS
     parser = argparse.ArgumentParser(
         description='MonoDGP inference on one image')
     parser.add_argument('image', help='image file')
@@ -68,7 +78,14 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='model config (default: the repository\'s '
                         'projects/MonoDGP/configs/monodgp_kitti.py)')
     parser.add_argument('--checkpoint', required=True,
-                        help='checkpoint file')
+                        help='checkpoint file (.onnx for --backend '
+                        'onnxruntime / openvino)')
+    parser.add_argument('--backend', default='torch',
+                        choices=('torch', ) + BACKENDS,
+                        help='what runs the network (default: torch)')
+    parser.add_argument('--threads', type=int, default=None,
+                        help='threads of the onnxruntime / openvino '
+                        'session (default: the runtime\'s)')
     parser.add_argument('--out-dir', required=True, help='output folder')
     parser.add_argument(
         '--score-thr', type=float, default=None,
@@ -97,12 +114,18 @@ def main(argv=None) -> dict:
     """
     args = parse_args(argv)
     from projects.MonoDGP.monodgp.apis import (infer_and_save, init_model,
+                                               init_runtime_model,
                                                load_cam2img, read_image)
     cam2img = load_cam2img(args.calib, args.calib_matrix)
     read_image(args.image)  # fail before building the model
-    model = init_model(args.config, args.checkpoint, args.device,
-                       args.cfg_options, args.score_thr,
-                       args.trust_checkpoint)
+    if args.backend == 'torch':
+        model = init_model(args.config, args.checkpoint, args.device,
+                           args.cfg_options, args.score_thr,
+                           args.trust_checkpoint)
+    else:
+        model = init_runtime_model(args.config, args.checkpoint,
+                                   args.backend, args.cfg_options,
+                                   args.score_thr, args.threads)
     out = infer_and_save(model, args.image, cam2img, args.out_dir,
                          args.calib or '--calib-matrix')
     print(f'{len(out["lines"])} detection(s) in {args.image}')

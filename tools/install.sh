@@ -71,9 +71,10 @@ case $mmcv_from in
 esac
 
 # 4. The rest of the stack, the plugin (editable, so configs and tools run from this checkout)
-#    and the test tools. Restores the runtime setuptools (see requirements/runtime.txt).
-step 'mmengine, mmdet, mmdet3d, test tools'
-pip_install -r requirements/runtime.txt -r requirements/tests.txt
+#    and the test tools, with the optional deployment runtimes (ONNX Runtime, OpenVINO: their
+#    tests skip without them). Restores the runtime setuptools (see requirements/runtime.txt).
+step 'mmengine, mmdet, mmdet3d, test tools, deployment runtimes'
+pip_install -r requirements/runtime.txt -r requirements/tests.txt -r requirements/deploy.txt
 step 'the plugin (editable) and an import check'
 pip_install --no-build-isolation --no-deps -e .
 

@@ -17,6 +17,8 @@ from mmdet3d.registry import MODELS
 from mmengine.model import BaseModule
 from torch import Tensor
 
+from .precision import float32
+
 __all__ = ['DepthPredictor', 'lid_bin_values', 'lid_bin_indices']
 
 
@@ -123,6 +125,18 @@ class DepthPredictor(BaseModule):
         self.depth_classifier = torch.nn.Conv2d(embed_dims, num_bins + 1, 1)
         self.depth_encoder = DetrTransformerEncoder(**encoder)
 
+    def weighted_depth(self, depth_logits: Tensor) -> Tensor:
+        """Softmax-weighted bin depth.
+
+        Args:
+            depth_logits (Tensor): Has shape (bs, num_bins + 1, h, w).
+
+        Returns:
+            Tensor: Has shape (bs, h, w).
+        """
+        return (depth_logits.softmax(1) *
+                self.bin_values.view(1, -1, 1, 1)).sum(1)
+
     def forward(self, mlvl_feats: List[Tensor], mask: Tensor, pos: Tensor,
                 seg_mask: Optional[Tensor] = None) -> Dict[str, Tensor]:
         """Predict the depth map and encode the depth memory.
@@ -150,8 +164,7 @@ class DepthPredictor(BaseModule):
         feat8 = self.downsample(mlvl_feats[0])
         feat = self.depth_head((feat8 + feat16 + feat32) / 3)
         depth_logits = self.depth_classifier(feat)
-        weighted_depth = (depth_logits.softmax(1) *
-                          self.bin_values.view(1, -1, 1, 1)).sum(1)
+        weighted_depth = float32(self.weighted_depth, depth_logits)
         if seg_mask is not None:
             pos = pos + seg_mask
         # (bs, dim, h, w) -> (bs, h * w, dim)

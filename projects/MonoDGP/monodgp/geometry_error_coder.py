@@ -183,6 +183,22 @@ class GeometryErrorCoder(BaseBBoxCoder):
         span_v = input_h * ori_w / input_w  # input height in original px
         return (float(ori_w), span_v), (0., (ori_h - span_v) / 2)
 
+    def original_height(self, ori_shape: Tensor,
+                        input_shape: Tuple[int, int]) -> Tensor:
+        """The vertical scale of :meth:`original_frame` as a tensor.
+
+        Args:
+            ori_shape (Tensor): Original image (h, w) per image, (bs, 2).
+            input_shape (tuple[int]): Network input (h, w).
+
+        Returns:
+            Tensor: Original pixels per normalised input height, (bs, ).
+        """
+        if self.original_mapping == 'image_size':
+            return ori_shape[:, 0]
+        input_h, input_w = input_shape[:2]
+        return ori_shape[:, 1] * (input_h / input_w)
+
     @staticmethod
     def box6d_to_xyxy(box6d: Tensor) -> Tensor:
         """(cx3d, cy3d, l, r, t, b) -> (x1, y1, x2, y2), same units."""

@@ -34,6 +34,7 @@ from torch.nn.init import normal_
 from .layers import (DepthGuidedDecoder3D, VisualDecoder2D, VisualEncoder,
                      group_self_attn_mask)
 from .monodgp_head import original_cam2img
+from .precision import FP32, autocast, check_precision, float32, to_float32
 
 __all__ = ['MonoDGP']
 
@@ -66,6 +67,10 @@ class MonoDGP(DetectionTransformer):
         num_feature_levels (int): Levels after the input projection.
         group_attn_isolated (bool): Mask self-attention between groups in
             training. The official code does not (False).
+        inference_precision (str): ``'fp32'`` (default, as the official
+            code) or ``'bf16'``: bfloat16 autocast of the network at
+            inference with float32 where precision matters (see
+            ``precision.py``); training is not affected.
         train_cfg, test_cfg, data_preprocessor, init_cfg: As mmdet.
     """
 
@@ -83,6 +88,7 @@ class MonoDGP(DetectionTransformer):
                  num_groups: int = 11,
                  num_feature_levels: int = 4,
                  group_attn_isolated: bool = False,
+                 inference_precision: str = FP32,
                  train_cfg: Optional[dict] = None,
                  test_cfg: Optional[dict] = None,
                  data_preprocessor: Optional[dict] = None,
@@ -99,6 +105,7 @@ class MonoDGP(DetectionTransformer):
         self.num_groups = num_groups
         self.num_feature_levels = num_feature_levels
         self.group_attn_isolated = group_attn_isolated
+        self.inference_precision = check_precision(inference_precision)
         self.backbone = MODELS.build(backbone)
         self.neck = MODELS.build(
             dict(neck, in_channels=self.backbone_channels()))
@@ -167,6 +174,32 @@ class MonoDGP(DetectionTransformer):
         """
         return self.neck(self.backbone(batch_inputs))
 
+    def forward_features(self, batch_inputs: Tensor,
+                         batch_data_samples: list) -> Dict:
+        """:meth:`extract_feat` then :meth:`forward_transformer`, at the
+        inference precision when not training.
+
+        With ``inference_precision='bf16'`` the stages run under bfloat16
+        autocast with a channels-last input (the float32 parts are listed
+        in ``precision.py``); the returned tensors are float32 either way.
+
+        Args:
+            batch_inputs (Tensor): Has shape (bs, 3, h, w).
+            batch_data_samples (list[Det3DDataSample]): Their metainfo.
+
+        Returns:
+            dict: What :meth:`forward_transformer` returns.
+        """
+        if self.training or self.inference_precision == FP32:
+            return self.forward_transformer(
+                self.extract_feat(batch_inputs), batch_data_samples)
+        with autocast(self.inference_precision, batch_inputs.device.type):
+            batch_inputs = batch_inputs.contiguous(
+                memory_format=torch.channels_last)
+            head_inputs = self.forward_transformer(
+                self.extract_feat(batch_inputs), batch_data_samples)
+        return to_float32(head_inputs)
+
     def forward_transformer(self, img_feats: Tuple[Tensor],
                             batch_data_samples: list) -> Dict:
         """Region head, encoders and both decoders.
@@ -219,7 +252,8 @@ class MonoDGP(DetectionTransformer):
         """
         bs = mlvl_feats[0].size(0)
         input_h, input_w = batch_data_samples[0].batch_input_shape
-        masks = mlvl_feats[0].new_ones((bs, input_h, input_w))
+        masks = mlvl_feats[0].new_ones((bs, input_h, input_w),
+                                       dtype=torch.float32)
         for i, sample in enumerate(batch_data_samples):
             img_h, img_w = sample.img_shape[:2]
             masks[i, :img_h, :img_w] = 0
@@ -295,7 +329,8 @@ class MonoDGP(DetectionTransformer):
         query_pos, query = weight.split(self.embed_dims, dim=1)
         query_pos = query_pos.unsqueeze(0).expand(bs, -1, -1)
         query = query.unsqueeze(0).expand(bs, -1, -1)
-        reference_points = self.reference_points_fc(query_pos).sigmoid()
+        reference_points = float32(self.reference_points_fc,
+                                   query_pos).sigmoid()
         return dict(
             query=query, query_pos=query_pos,
             reference_points=reference_points)
@@ -387,8 +422,8 @@ class MonoDGP(DetectionTransformer):
         so the returned samples carry the original image's ``cam2img``
         (mmdet3d's visualisers draw them on the original image with it).
         """
-        head_inputs = self.forward_transformer(
-            self.extract_feat(batch_inputs['imgs']), batch_data_samples)
+        head_inputs = self.forward_features(batch_inputs['imgs'],
+                                            batch_data_samples)
         results_3d, results_2d = self.bbox_head.predict(
             head_inputs, batch_data_samples)
         for sample, res_3d, res_2d in zip(batch_data_samples, results_3d,
@@ -402,8 +437,8 @@ class MonoDGP(DetectionTransformer):
     def _forward(self, batch_inputs: dict,
                  batch_data_samples: Optional[list] = None) -> dict:
         """Raw head outputs (no post-processing)."""
-        head_inputs = self.forward_transformer(
-            self.extract_feat(batch_inputs['imgs']), batch_data_samples)
+        head_inputs = self.forward_features(batch_inputs['imgs'],
+                                            batch_data_samples)
         head_inputs.pop('depth_logits')
         head_inputs.pop('region_probs')
         batch_img_metas = [s.metainfo for s in batch_data_samples]

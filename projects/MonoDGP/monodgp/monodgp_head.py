@@ -190,6 +190,32 @@ class MonoDGPHead(BaseModule):
         """
         focal, img_height = self.camera_tensors(batch_img_metas,
                                                 hidden_states.device)
+        return self.forward_with_camera(hidden_states, references, focal,
+                                        img_height, hidden_states_2d,
+                                        references_2d, weighted_depth)
+
+    def forward_with_camera(
+            self,
+            hidden_states: Tensor,
+            references: List[Tensor],
+            focal: Tensor,
+            img_height: Tensor,
+            hidden_states_2d: Optional[Tensor] = None,
+            references_2d: Optional[List[Tensor]] = None,
+            weighted_depth: Optional[Tensor] = None) -> Dict[str, Tensor]:
+        """:meth:`forward` with the camera given as tensors (what an
+        exported graph takes as inputs).
+
+        Args:
+            focal (Tensor): Original focal length per image, (bs, ).
+            img_height (Tensor): Original pixels per normalised input
+                height per image (``GeometryErrorCoder.original_height``),
+                (bs, ).
+            Others: As :meth:`forward`.
+
+        Returns:
+            dict: As :meth:`forward`.
+        """
         outs = dict(cls_scores=[], box6d=[], size_3d=[], heading=[], depth=[])
         for lvl, query in enumerate(hidden_states):
             box6d = refine_reference(self.reg_branches[lvl](query),

@@ -6,13 +6,15 @@ from .cli import EXIT_BAD_INPUT, run_tool
 from .inference import (DEFAULT_CLASSES, CalibError, ImageLoadError,
                         build_pipeline_input, cam2img_from_numbers,
                         draw_bev_boxes, draw_image_boxes, infer_and_save,
-                        inference_mono_image, init_model, kitti_result_lines,
+                        inference_mono_image, init_model, init_runtime_model,
+                        kitti_result_lines,
                         load_cam2img, parse_calib_file, read_image,
                         result_protocol, write_kitti_result)
 
 __all__ = [
     'CalibError', 'cam2img_from_numbers', 'parse_calib_file', 'load_cam2img',
-    'init_model', 'build_pipeline_input', 'inference_mono_image',
+    'init_model', 'init_runtime_model', 'build_pipeline_input',
+    'inference_mono_image',
     'kitti_result_lines', 'write_kitti_result', 'result_protocol',
     'draw_image_boxes',
     'draw_bev_boxes', 'read_image', 'infer_and_save', 'DEFAULT_CLASSES',

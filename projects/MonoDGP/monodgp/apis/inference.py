@@ -9,6 +9,8 @@ The pieces behind ``tools/infer.py``:
 - :func:`init_model` builds the model of a config with mmengine's
   ``MODELS`` registry and loads a checkpoint (weights only, refused when it
   does not fit the model).
+- :func:`init_runtime_model` puts an exported ONNX graph behind the same
+  interface (ONNX Runtime or OpenVINO, ``deployment.RuntimeDetector``).
 - :func:`inference_mono_image` runs the config's test pipeline on one image
   file and returns the ``Det3DDataSample``.
 - :func:`kitti_result_lines` / :func:`write_kitti_result` write the KITTI
@@ -49,7 +51,8 @@ from ..intrinsics import CalibError, check_image_fits, check_intrinsics
 
 __all__ = [
     'CalibError', 'cam2img_from_numbers', 'parse_calib_file', 'load_cam2img',
-    'init_model', 'build_pipeline_input', 'inference_mono_image',
+    'init_model', 'init_runtime_model', 'build_pipeline_input',
+    'inference_mono_image',
     'kitti_result_lines', 'write_kitti_result', 'result_protocol',
     'draw_image_boxes', 'draw_bev_boxes', 'read_image', 'infer_and_save',
     'DEFAULT_CLASSES',
@@ -273,6 +276,37 @@ def init_model(config: Union[str, Config],
     model.cfg = cfg
     model.dataset_meta = dict(classes=_class_names(cfg))
     return model.to(device).eval()
+
+
+def init_runtime_model(config: Union[str, Config],
+                       model_file: str,
+                       backend: str,
+                       cfg_options: Optional[dict] = None,
+                       score_thr: Optional[float] = None,
+                       threads: Optional[int] = None):
+    """An exported graph with the interface of :func:`init_model`'s model.
+
+    Args:
+        config (str | Config): The config the graph was exported from.
+        model_file (str): The ``.onnx`` of ``tools/deployment/export_onnx.py``.
+        backend (str): ``'onnxruntime'`` or ``'openvino'``.
+        cfg_options (dict, optional): Merged into the config first.
+        score_thr (float, optional): As :func:`init_model`.
+        threads (int, optional): Runtime threads (default: its own).
+
+    Returns:
+        deployment.RuntimeDetector: With ``cfg``, ``dataset_meta`` and
+        ``test_step``.
+
+    Raises:
+        BackendUnavailableError: If the backend's package is missing.
+        FileNotFoundError: If ``model_file`` is missing.
+    """
+    from ..deployment import RuntimeDetector
+    cfg = _load_config(config, cfg_options)
+    _set_scope(cfg)
+    return RuntimeDetector(cfg, model_file, backend, score_thr, threads,
+                           _class_names(cfg))
 
 
 def _class_names(cfg: Config) -> Tuple[str, ...]:

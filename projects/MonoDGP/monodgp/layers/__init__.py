@@ -1,6 +1,8 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-from .box_aware_deformable_attention import (BoxAwareDeformableAttention,
-                                             box6d_to_sampling_box)
+from .box_aware_deformable_attention import (CPU_SAMPLERS,
+                                             BoxAwareDeformableAttention,
+                                             box6d_to_sampling_box,
+                                             use_cpu_sampler)
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 from .monodgp_layers import (DepthGuidedDecoder3D, DepthGuidedDecoderLayer3D,
                              VisualDecoder2D, VisualDecoderLayer2D,
@@ -9,7 +11,8 @@ from .monodgp_layers import (DepthGuidedDecoder3D, DepthGuidedDecoderLayer3D,
                              scale_by_valid_ratios)
 
 __all__ = [
-    'BoxAwareDeformableAttention', 'box6d_to_sampling_box',
+    'BoxAwareDeformableAttention', 'box6d_to_sampling_box', 'CPU_SAMPLERS',
+    'use_cpu_sampler',
     'DepthGuidedDecoder3D', 'DepthGuidedDecoderLayer3D', 'VisualDecoder2D',
     'VisualDecoderLayer2D', 'VisualEncoder', 'VisualEncoderLayer',
     'group_self_attn_mask', 'refine_reference',

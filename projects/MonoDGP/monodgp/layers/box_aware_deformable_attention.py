@@ -6,17 +6,23 @@ sampling locations accept MonoDGP's 6-D reference, and on CPU the sampling
 runs as one sparse matrix product (``sparse_deformable_sampling.py``)
 instead of mmcv's grid_sample fallback; mmcv's CUDA kernel is used on GPU.
 """
+import contextlib
+
 import torch
 from mmcv.ops import MultiScaleDeformableAttention
 from mmcv.ops.multi_scale_deform_attn import (
     MultiScaleDeformableAttnFunction, multi_scale_deformable_attn_pytorch)
 from mmcv.utils import IS_CUDA_AVAILABLE
 from mmdet3d.registry import MODELS
-from torch import Tensor
+from torch import Tensor, nn
 
+from ..precision import float32
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 
-__all__ = ['BoxAwareDeformableAttention', 'box6d_to_sampling_box']
+__all__ = [
+    'BoxAwareDeformableAttention', 'box6d_to_sampling_box', 'CPU_SAMPLERS',
+    'use_cpu_sampler'
+]
 
 #: CPU implementations of the sampling, by ``cpu_sampler`` name.
 CPU_SAMPLERS = {
@@ -43,6 +49,29 @@ def box6d_to_sampling_box(reference_points: Tensor) -> Tensor:
     """
     cx, cy, left, right, top, bottom = reference_points.unbind(-1)
     return torch.stack((cx, cy, left + right, top + bottom), -1)
+
+
+@contextlib.contextmanager
+def use_cpu_sampler(model: nn.Module, sampler: str):
+    """Switch every deformable attention of ``model`` to ``sampler``
+    (a key of :data:`CPU_SAMPLERS`) inside the ``with`` block.
+
+    ``'grid_sample'`` is the path that tracers and ONNX export see as
+    standard ops (``GridSample``); the sparse sampler is a custom autograd
+    function with a sparse product that neither can trace.
+    """
+    if sampler not in CPU_SAMPLERS:
+        raise ValueError(f'sampler must be one of {sorted(CPU_SAMPLERS)}, '
+                         f'got {sampler!r}')
+    modules = [m for m in model.modules() if hasattr(m, 'cpu_sampler')]
+    saved = [m.cpu_sampler for m in modules]
+    for module in modules:
+        module.cpu_sampler = sampler
+    try:
+        yield
+    finally:
+        for module, previous in zip(modules, saved):
+            module.cpu_sampler = previous
 
 
 @MODELS.register_module()
@@ -104,6 +133,29 @@ class BoxAwareDeformableAttention(MultiScaleDeformableAttention):
         raise ValueError('reference_points must end in 2, 4 or 6 values, '
                          f'got shape {tuple(reference_points.shape)}')
 
+    def sample(self, value: Tensor, spatial_shapes: Tensor,
+               level_start_index: Tensor, locations: Tensor,
+               weights: Tensor) -> Tensor:
+        """Bilinear sampling weighted by the attention weights.
+
+        Args:
+            value (Tensor): Has shape (bs, num_keys, num_heads, head_dims).
+            spatial_shapes (Tensor): (H, W) per level, (num_levels, 2).
+            level_start_index (Tensor): First key of each level.
+            locations (Tensor): From :meth:`sampling_locations`.
+            weights (Tensor): Has shape (bs, num_queries, num_heads,
+                num_levels, num_points).
+
+        Returns:
+            Tensor: Has shape (bs, num_queries, num_heads * head_dims).
+        """
+        if IS_CUDA_AVAILABLE and value.is_cuda:
+            return MultiScaleDeformableAttnFunction.apply(
+                value, spatial_shapes, level_start_index, locations, weights,
+                self.im2col_step)
+        return CPU_SAMPLERS[self.cpu_sampler](value, spatial_shapes,
+                                              locations, weights)
+
     def forward(self,
                 query: Tensor,
                 key: Tensor = None,
@@ -132,20 +184,18 @@ class BoxAwareDeformableAttention(MultiScaleDeformableAttention):
         if key_padding_mask is not None:
             value = value.masked_fill(key_padding_mask[..., None], 0.0)
         value = value.view(bs, num_keys, self.num_heads, -1)
-        weights = self.attention_weights(query).view(
+        logits = self.attention_weights(query).view(
             bs, num_queries, self.num_heads,
-            self.num_levels * self.num_points).softmax(-1).view(
-                bs, num_queries, self.num_heads, self.num_levels,
-                self.num_points)
-        locations = self.sampling_locations(query, reference_points,
-                                            spatial_shapes)
-        if IS_CUDA_AVAILABLE and value.is_cuda:
-            output = MultiScaleDeformableAttnFunction.apply(
-                value, spatial_shapes, level_start_index, locations, weights,
-                self.im2col_step)
-        else:
-            output = CPU_SAMPLERS[self.cpu_sampler](value, spatial_shapes,
-                                                    locations, weights)
+            self.num_levels * self.num_points)
+        # float32 under bf16 autocast: the softmax, the locations and the
+        # bilinear sampling (see precision.py)
+        weights = float32(torch.softmax, logits, -1).view(
+            bs, num_queries, self.num_heads, self.num_levels,
+            self.num_points)
+        locations = float32(self.sampling_locations, query, reference_points,
+                            spatial_shapes)
+        output = float32(self.sample, value, spatial_shapes,
+                         level_start_index, locations, weights)
         output = self.output_proj(output)
         if not self.batch_first:
             output = output.transpose(0, 1)

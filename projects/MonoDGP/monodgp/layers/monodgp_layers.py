@@ -20,6 +20,7 @@ from mmdet.models.layers import (DeformableDetrTransformerDecoder,
 from mmengine.model import ModuleList
 from torch import Tensor, nn
 
+from ..precision import float32
 from .box_aware_deformable_attention import BoxAwareDeformableAttention
 
 __all__ = [
@@ -51,6 +52,12 @@ def refine_reference(delta: Tensor, reference: Tensor) -> Tensor:
     assert reference.shape[-1] == 2, reference.shape
     centre = delta[..., :2] + inverse_sigmoid(reference)
     return torch.cat([centre, delta[..., 2:]], -1).sigmoid()
+
+
+def _refine_with(reg_branch: nn.Module, query: Tensor,
+                 reference: Tensor) -> Tensor:
+    """:func:`refine_reference` of ``reg_branch(query)``."""
+    return refine_reference(reg_branch(query), reference)
 
 
 def scale_by_valid_ratios(reference: Tensor, valid_ratios: Tensor) -> Tensor:
@@ -238,8 +245,9 @@ class VisualDecoder2D(DeformableDetrTransformerDecoder):
                 reference_points=scale_by_valid_ratios(
                     reference_points, valid_ratios),
                 **kwargs)
-            reference_points = refine_reference(
-                reg_branches[layer_id](query), reference_points).detach()
+            # the reference chain stays float32 under bf16 autocast
+            reference_points = float32(_refine_with, reg_branches[layer_id],
+                                       query, reference_points).detach()
             hidden_states.append(query)
             references.append(reference_points)
         return torch.stack(hidden_states), references

@@ -1,0 +1,121 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""ONNX Runtime and OpenVINO sessions of an exported MonoDGP graph.
+
+Both are optional (``requirements/deploy.txt``); a missing one raises
+:class:`BackendUnavailableError` naming the package. Both run the graph in
+float32, what it was exported in: OpenVINO's CPU plugin would otherwise
+run it in bfloat16 on CPUs with AMX / AVX512-BF16 (its default
+``INFERENCE_PRECISION_HINT`` there).
+"""
+import os.path as osp
+from typing import Dict, Optional, Union
+
+import numpy as np
+
+from .export_module import INPUT_NAMES, OUTPUT_NAMES
+from .optional import BackendUnavailableError, package_available
+from .optional import require_package as _require_package
+
+__all__ = ['BACKENDS', 'BackendUnavailableError', 'backend_available',
+           'open_session', 'OnnxRuntimeSession', 'OpenVINOSession']
+
+ONNXRUNTIME = 'onnxruntime'
+OPENVINO = 'openvino'
+BACKENDS = (ONNXRUNTIME, OPENVINO)
+#: pip package of each backend.
+PACKAGES = {ONNXRUNTIME: 'onnxruntime', OPENVINO: 'openvino'}
+#: OpenVINO's precision of the float32 graph.
+OPENVINO_PRECISION = 'f32'
+
+
+def backend_available(backend: str) -> bool:
+    """Whether the package of ``backend`` can be imported."""
+    return package_available(PACKAGES[backend])
+
+
+def _require(backend: str) -> None:
+    if backend not in BACKENDS:
+        raise ValueError(f'backend must be one of {BACKENDS}, got '
+                         f'{backend!r}')
+    if not backend_available(backend):
+        _require_package(PACKAGES[backend], f'backend {backend!r}')
+
+
+class OnnxRuntimeSession:
+    """An ONNX Runtime CPU session of the graph.
+
+    Args:
+        path (str): The ``.onnx`` file.
+        threads (int, optional): Intra-op threads (default: the runtime's).
+    """
+
+    def __init__(self, path: str, threads: Optional[int] = None) -> None:
+        _require(ONNXRUNTIME)
+        import onnxruntime as ort
+        options = ort.SessionOptions()
+        if threads:
+            options.intra_op_num_threads = threads
+            options.inter_op_num_threads = 1
+        self.session = ort.InferenceSession(
+            path, options, providers=['CPUExecutionProvider'])
+        self.input_shape = tuple(
+            int(v) for v in self.session.get_inputs()[0].shape[-2:])
+
+    def run(self, inputs: Dict[str, np.ndarray]) -> Dict[str, np.ndarray]:
+        """Outputs by name (:data:`OUTPUT_NAMES`) of float32 inputs."""
+        feeds = {name: np.asarray(inputs[name], np.float32)
+                 for name in INPUT_NAMES}
+        return dict(zip(OUTPUT_NAMES,
+                        self.session.run(list(OUTPUT_NAMES), feeds)))
+
+
+class OpenVINOSession:
+    """An OpenVINO CPU model compiled from the graph, in float32.
+
+    Args:
+        path (str): The ``.onnx`` file (or OpenVINO IR ``.xml``).
+        threads (int, optional): Inference threads (default: OpenVINO's).
+    """
+
+    def __init__(self, path: str, threads: Optional[int] = None) -> None:
+        _require(OPENVINO)
+        import openvino as ov
+        config = {'INFERENCE_PRECISION_HINT': OPENVINO_PRECISION,
+                  'PERFORMANCE_HINT': 'LATENCY'}
+        if threads:
+            config['INFERENCE_NUM_THREADS'] = threads
+        core = ov.Core()
+        model = core.read_model(path)
+        shape = model.inputs[0].get_partial_shape().to_shape()
+        self.input_shape = tuple(int(v) for v in shape[-2:])
+        self.compiled = core.compile_model(model, 'CPU', config)
+        self.request = self.compiled.create_infer_request()
+
+    def run(self, inputs: Dict[str, np.ndarray]) -> Dict[str, np.ndarray]:
+        """Outputs by name (:data:`OUTPUT_NAMES`) of float32 inputs."""
+        feeds = {name: np.asarray(inputs[name], np.float32)
+                 for name in INPUT_NAMES}
+        results = self.request.infer(feeds)
+        by_name = {}
+        for port, value in results.items():
+            for name in port.get_names():
+                by_name[name] = value
+        return {name: np.array(by_name[name]) for name in OUTPUT_NAMES}
+
+
+_SESSIONS = {ONNXRUNTIME: OnnxRuntimeSession, OPENVINO: OpenVINOSession}
+
+
+def open_session(
+        backend: str, path: str, threads: Optional[int] = None
+) -> Union[OnnxRuntimeSession, OpenVINOSession]:
+    """A session of ``backend`` (one of :data:`BACKENDS`) on ``path``.
+
+    Raises:
+        BackendUnavailableError: If the backend's package is missing.
+        FileNotFoundError: If ``path`` does not exist.
+    """
+    _require(backend)
+    if not osp.isfile(path):
+        raise FileNotFoundError(f'Exported model {path!r} does not exist')
+    return _SESSIONS[backend](path, threads)

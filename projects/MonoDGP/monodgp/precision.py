@@ -1,0 +1,110 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Inference precision of MonoDGP: float32 (default) or bfloat16 autocast.
+
+``MonoDGP(inference_precision='bf16')`` (``--cfg-options
+model.inference_precision=bf16``) runs the backbone, the input projection,
+the region head, the encoders and both decoders under
+``torch.autocast(dtype=torch.bfloat16)`` when the model is not training:
+convolutions, linear layers and attention matmuls then run in bfloat16 (on
+a CPU with AMX or AVX512-BF16, oneDNN's fast path), and the backbone input
+is channels-last. The parts where rounding would move the result are kept
+in float32 with :func:`float32`:
+
+- deformable attention: the sampling offsets, the sampling locations, the
+  softmax of the attention weights and the bilinear sampling itself;
+- the reference chain of both decoders (initial reference projection and
+  every box refinement);
+- the depth-map softmax of the depth predictor;
+- the whole prediction head: class, box, size, heading and depth branches
+  and the geometry-error depth ``f * H / h + Z_err``.
+
+Training is never autocast by this switch (mmengine's ``AmpOptimWrapper``
+is the training-side switch).
+"""
+import contextlib
+from typing import Any, Callable
+
+import torch
+from torch import Tensor
+
+__all__ = ['PRECISIONS', 'FP32', 'BF16', 'check_precision', 'autocast',
+           'float32', 'to_float32']
+
+#: Default: every op in float32, what the official code computes.
+FP32 = 'fp32'
+#: bfloat16 autocast with float32 where precision matters (module doc).
+BF16 = 'bf16'
+PRECISIONS = (FP32, BF16)
+
+
+def check_precision(precision: str) -> str:
+    """Return ``precision`` if it is one of :data:`PRECISIONS`.
+
+    Raises:
+        ValueError: For any other value.
+    """
+    if precision not in PRECISIONS:
+        raise ValueError(f'inference_precision must be one of {PRECISIONS}, '
+                         f'got {precision!r}')
+    return precision
+
+
+def autocast(precision: str, device_type: str):
+    """The autocast context of ``precision`` on ``device_type``.
+
+    Args:
+        precision (str): One of :data:`PRECISIONS`.
+        device_type (str): ``'cpu'`` or ``'cuda'``.
+
+    Returns:
+        A context manager: ``torch.autocast`` to bfloat16 for ``'bf16'``, a
+        no-op for ``'fp32'``.
+    """
+    if check_precision(precision) == FP32:
+        return contextlib.nullcontext()
+    return torch.autocast(device_type=device_type, dtype=torch.bfloat16)
+
+
+def to_float32(obj: Any) -> Any:
+    """Floating tensors of a nested dict / list / tuple cast to float32."""
+    if torch.is_tensor(obj):
+        return obj.float() if obj.is_floating_point() else obj
+    if isinstance(obj, dict):
+        return {key: to_float32(value) for key, value in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(to_float32(value) for value in obj)
+    return obj
+
+
+def _device_type(args: tuple) -> str:
+    """Device type of the first tensor among ``args`` (CPU if none)."""
+    for arg in args:
+        if isinstance(arg, Tensor):
+            return arg.device.type
+        if isinstance(arg, (list, tuple)) and arg and isinstance(
+                arg[0], Tensor):
+            return arg[0].device.type
+    return 'cpu'
+
+
+def float32(fn: Callable, *args, **kwargs) -> Any:
+    """``fn(*args, **kwargs)`` in float32, also inside an autocast region.
+
+    Outside autocast this is exactly ``fn(*args, **kwargs)`` (the float32
+    path is not touched). Inside, autocast is switched off for the call
+    and the floating tensors among the arguments (also inside lists and
+    dicts) are cast to float32, so ``fn`` and the modules it calls compute
+    in float32 and return float32.
+
+    Args:
+        fn (callable): A function or module.
+        *args, **kwargs: Its arguments.
+
+    Returns:
+        What ``fn`` returns.
+    """
+    device_type = _device_type(args + tuple(kwargs.values()))
+    if not torch.is_autocast_enabled(device_type):
+        return fn(*args, **kwargs)
+    with torch.autocast(device_type=device_type, enabled=False):
+        return fn(*to_float32(args), **to_float32(kwargs))

@@ -1,0 +1,127 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""The bfloat16 inference switch (``model.inference_precision``).
+
+A randomly initialised ResNet-18 MonoDGP on a 128x256 input: bf16 outputs
+are float32 and near the fp32 ones, the float32 regions of
+``precision.py`` really compute in float32 under autocast, fp32 is
+untouched, and training never autocasts.
+"""
+import pytest
+import torch
+from mmdet3d.registry import MODELS
+
+from model_utils import make_batch, model_cfg, set_scope
+from projects.MonoDGP.monodgp.precision import (BF16, FP32, float32,
+                                                to_float32)
+
+HEAD_KEYS = ('cls_scores', 'box6d', 'size_3d', 'heading', 'depth')
+
+
+@pytest.fixture(scope='module')
+def model():
+    set_scope()
+    cfg = model_cfg()
+    cfg.backbone.depth = 18
+    torch.manual_seed(0)
+    model = MODELS.build(cfg)
+    model.init_weights()
+    return model.eval()
+
+
+def _forward(model, precision, num_gts=(0, )):
+    model.inference_precision = precision
+    try:
+        inputs, samples = make_batch(num_gts)
+        with torch.no_grad():
+            return model._forward(inputs, samples)
+    finally:
+        model.inference_precision = FP32
+
+
+def test_unknown_precision_refused():
+    set_scope()
+    cfg = model_cfg()
+    cfg.backbone.depth = 18
+    cfg.inference_precision = 'fp16'
+    with pytest.raises(ValueError, match='inference_precision'):
+        MODELS.build(cfg)
+
+
+def test_bf16_outputs_float32_and_near_fp32(model):
+    fp32 = _forward(model, FP32)
+    bf16 = _forward(model, BF16)
+    for key in HEAD_KEYS:
+        assert bf16[key].dtype == torch.float32, key
+        assert torch.isfinite(bf16[key]).all(), key
+    # bf16 keeps 8 mantissa bits: close, not equal
+    box_diff = (bf16['box6d'] - fp32['box6d']).abs().max()
+    assert 0 < box_diff < 0.02
+    logit_diff = (bf16['cls_scores'] - fp32['cls_scores']).abs().max()
+    assert 0 < logit_diff < 0.2
+
+
+def test_bf16_runs_the_network_in_bfloat16(model):
+    """Convolutions and linear layers see bfloat16; the head and the
+    deformable sampling see float32."""
+    seen = {}
+
+    def hook(name):
+        def record(module, args, out):
+            seen[name] = out.dtype
+        return record
+
+    attn = model.encoder.layers[0].self_attn
+    handles = [
+        model.backbone.conv1.register_forward_hook(hook('conv1')),
+        attn.value_proj.register_forward_hook(hook('value_proj')),
+        attn.sampling_offsets.register_forward_hook(hook('offsets')),
+        model.bbox_head.depth_branches[-1].register_forward_hook(
+            hook('depth_branch')),
+    ]
+    original = attn.sample
+
+    def sample(*args):
+        out = original(*args)
+        seen['sampling'] = out.dtype
+        return out
+
+    attn.sample = sample
+    try:
+        _forward(model, BF16)
+    finally:
+        attn.sample = original
+        for handle in handles:
+            handle.remove()
+    assert seen == dict(conv1=torch.bfloat16, value_proj=torch.bfloat16,
+                        offsets=torch.float32, sampling=torch.float32,
+                        depth_branch=torch.float32)
+
+
+def test_fp32_is_untouched_by_the_switch(model):
+    """``'fp32'`` takes no autocast path: two runs are bit-identical and
+    ``float32`` is a plain call outside autocast."""
+    first, second = _forward(model, FP32), _forward(model, FP32)
+    for key in HEAD_KEYS:
+        assert torch.equal(first[key], second[key])
+    x = torch.ones(2, dtype=torch.bfloat16)
+    assert float32(lambda t: t, x) is x  # no cast outside autocast
+    with torch.autocast('cpu', dtype=torch.bfloat16):
+        assert float32(lambda t: t, x).dtype == torch.float32
+    assert to_float32({'a': [x]})['a'][0].dtype == torch.float32
+
+
+def test_training_is_never_autocast(model):
+    model.train()
+    model.inference_precision = BF16
+    dtypes = []
+    handle = model.backbone.conv1.register_forward_hook(
+        lambda m, a, out: dtypes.append(out.dtype))
+    try:
+        inputs, samples = make_batch((2, ))
+        losses = model.loss(inputs, samples)
+    finally:
+        handle.remove()
+        model.inference_precision = FP32
+        model.eval()
+    assert dtypes == [torch.float32]
+    assert all(torch.isfinite(v).all() for v in losses.values())
