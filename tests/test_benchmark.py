@@ -5,6 +5,7 @@ The fast tests run the tool on the smallest MonoDGP config at 64x128 with
 two timed runs and no training step, and build SMOKE / PGD / MonoFlex with
 one tiny forward each; the training steps and profiles are ``slow``.
 """
+import importlib.util
 import json
 import os.path as osp
 import sys
@@ -147,3 +148,72 @@ def test_failing_config_is_reported_and_the_run_goes_on(tmp_path):
     assert set(data) == set(map(str, bad))
     assert all('exit status' in r['error'] for r in data.values())
     assert 'failed: exit status' in benchmark.markdown_table(data.values())
+
+
+#: a stand-in for official_cpu_harness.py: writes its latency JSON
+FAKE_HARNESS = '''
+import json, os, sys
+args = sys.argv[1:]
+threads = args[args.index('--threads') + 1]
+runs = int(args[args.index('--runs') + 1])
+with open(os.path.join(os.environ['MONODGP_RESULTS'], 'latency.json'),
+          'w') as f:
+    json.dump({'by_threads': {threads: {'median_s': 2.0, 'min_s': 1.5,
+                                        'max_s': 2.5,
+                                        'times_s': [2.0] * runs}},
+               '_env': {'torch': 'fake'}}, f)
+'''
+
+
+def _fake_official(tmp_path):
+    root = tmp_path / 'official'
+    (root / 'venv' / 'bin').mkdir(parents=True)
+    (root / 'venv' / 'bin' / 'python').symlink_to(sys.executable)
+    harness = tmp_path / 'harness.py'
+    harness.write_text(FAKE_HARNESS)
+    return root, harness
+
+
+def test_backends_and_the_official_ratio(tmp_path, capsys):
+    """Every backend gets a row; the official code is timed in the same
+    run (here a stand-in harness) and each row shows its ratio."""
+    backends = ['torch', 'torch-bf16'] + [
+        name for name in ('onnxruntime', 'openvino')
+        if importlib.util.find_spec(name) and importlib.util.find_spec('onnx')
+    ]
+    root, harness = _fake_official(tmp_path)
+    out = tmp_path / 'bench.json'
+    benchmark.main([
+        SMALL, '--shape', '384', '1280', '--runs', '1', '--warmup', '0',
+        '--threads', '1', '--no-train', '--no-flops', '--json', str(out),
+        '--backend', *backends, '--official', str(root),
+        '--official-harness', str(harness)
+    ])
+    data = json.loads(out.read_text())
+    assert data['official']['latency_median_s'] == 2.0
+    assert data['official']['threads'] == 1
+    result = data['results'][SMALL]
+    assert list(result['backends']) == backends
+    printed = capsys.readouterr().out
+    assert '| official MonoDGP | torch fake | 2.000 / 1.500 / 2.500 | 1.00 |' \
+        in printed
+    for backend, timed in result['backends'].items():
+        ratio = timed['latency_median_s'] / 2.0
+        assert f'| {backend} | ' in printed
+        assert f'| {ratio:.2f} |' in printed
+
+
+def test_official_needs_its_venv_and_shape(tmp_path):
+    root, harness = _fake_official(tmp_path)
+    with pytest.raises(ValueError, match='384x1280'):
+        benchmark.main([SMALL, *TINY, '--no-train', '--no-flops',
+                        '--official', str(root), '--official-harness',
+                        str(harness)])
+    with pytest.raises(ValueError, match='venv'):
+        benchmark.main([SMALL, *TINY, '--official', str(tmp_path)])
+
+
+def test_runtime_backend_needs_a_monodgp_config():
+    with pytest.raises(ValueError, match='MonoDGP'):
+        benchmark.main([PEERS[0], *TINY, '--no-train', '--no-flops',
+                        '--backend', 'torch-bf16'])

@@ -40,12 +40,26 @@ Reported per config:
   ``max_memory_allocated`` above the allocation before the runs. The
   training steps record theirs in ``train_steps``.
 
+* ``backends``: inference latency of every ``--backend`` (MonoDGP
+  configs): ``torch`` (``model.predict``, fp32), ``torch-bf16`` (the same
+  with ``model.inference_precision='bf16'``), ``onnxruntime`` /
+  ``openvino`` (the model exported to ONNX in float32, one session run
+  plus the numpy decoding of ``deployment.decode_detections``). The
+  top-level ``latency_*`` keys are the first backend's.
+* ``official`` (``--official``): the official MonoDGP code timed by
+  ``official_cpu_harness.py latency`` in its own venv, in this run, before
+  the plugin, with the same threads, runs and warm-up (its input is the
+  same 384x1280 KITTI-shaped batch of 1; its time is the raw forward, the
+  plugin's includes the decoding); every backend's ratio to it is printed.
+
 Usage::
 
     python tools/benchmark.py CONFIG [CONFIG ...] [--device cpu|cuda]
         [--shape 384 1280] [--batch 1] [--threads N] [--runs 20]
         [--warmup 3] [--train-batch 2 8] [--train-runs 3] [--no-train]
         [--no-flops] [--json PATH] [--profile DIR]
+        [--backend torch torch-bf16 onnxruntime openvino]
+        [--official [OFFICIAL_DIR]] [--official-harness PATH]
 """
 import argparse
 import contextlib
@@ -77,6 +91,14 @@ P2 = np.array([[721.5377, 0.0, 609.5593, 44.85728],
 ORI_SHAPE = (375, 1242)
 #: output stride of the centre-heatmap heads (SMOKE, MonoFlex)
 HEATMAP_STRIDE = 4
+REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
+#: what runs inference: torch fp32, torch bf16 autocast, exported graphs
+BACKENDS = ('torch', 'torch-bf16', 'onnxruntime', 'openvino')
+#: the official code's CPU harness (shared/ beside the clone)
+DEFAULT_HARNESS = osp.join(REPO_ROOT, '..', 'shared', 'tools',
+                           'official_cpu_harness.py')
+#: the only input the harness times (batch 1, KITTI-shaped)
+OFFICIAL_SHAPE = (384, 1280)
 
 
 def parse_args(argv=None):
@@ -113,6 +135,19 @@ def parse_args(argv=None):
                         metavar='KEY=VALUE',
                         help='override config settings of every config, '
                         'as in tools/train.py')
+    parser.add_argument('--backend', nargs='+', default=['torch'],
+                        choices=BACKENDS,
+                        help='inference backends to time (MonoDGP configs; '
+                        'default: torch)')
+    parser.add_argument(
+        '--official', nargs='?', const=os.environ.get('OFFICIAL_DIR', ''),
+        metavar='OFFICIAL_DIR',
+        help='also time the official code in this run (DIR/MonoDGP, '
+        'DIR/venv; default: $OFFICIAL_DIR)')
+    parser.add_argument(
+        '--official-harness',
+        default=os.environ.get('MONODGP_OFFICIAL_HARNESS', DEFAULT_HARNESS),
+        help='official_cpu_harness.py (with --official)')
     parser.add_argument('--in-process', action='store_true',
                         help='benchmark several configs in this process '
                         '(default: one subprocess each, so that one '
@@ -453,19 +488,81 @@ def time_calls(fn, runs, warmup, device):
     return times
 
 
-def measure_latency(model, args):
-    """Inference latencies (s) and peak memory (MiB)."""
+def measure_latency(model, args, backend='torch', cfg=None):
+    """Inference latencies (s) and peak memory (MiB) of ``backend``."""
+    import tempfile
     inputs, samples = make_batch(args.batch, args.shape, 0, args.device,
                                  args.seed)
     model.eval()
+    with tempfile.TemporaryDirectory() as tmp, \
+            backend_runner(model, backend, args, cfg, inputs, samples,
+                           tmp) as run:
+        with PeakMemory(args.device) as mem:
+            times = time_calls(run, args.runs, args.warmup, args.device)
+    return times, mem.peak_mb
+
+
+def _require_monodgp(model, backend):
+    if not hasattr(model, 'inference_precision'):
+        raise ValueError(f'--backend {backend} needs a MonoDGP config')
+
+
+@contextlib.contextmanager
+def backend_runner(model, backend, args, cfg, inputs, samples, workdir):
+    """A no-argument callable that runs one inference with ``backend``.
+
+    ``torch-bf16`` switches ``model.inference_precision`` for the block;
+    ``onnxruntime`` / ``openvino`` export the model into ``workdir`` and
+    time a session run plus the numpy decoding of every image.
+    """
+    from projects.MonoDGP.monodgp.precision import BF16
+    if backend == 'torch':
+        yield lambda: _no_grad_predict(model, inputs, samples)
+        return
+    _require_monodgp(model, backend)
+    if backend == 'torch-bf16':
+        saved = model.inference_precision
+        model.inference_precision = BF16
+        try:
+            yield lambda: _no_grad_predict(model, inputs, samples)
+        finally:
+            model.inference_precision = saved
+        return
+    if args.device != 'cpu':
+        raise ValueError(f'--backend {backend} runs on the CPU only')
+    yield _runtime_runner(model, backend, args, cfg, inputs, workdir)
+
+
+def _no_grad_predict(model, inputs, samples):
+    with torch.no_grad():
+        return predict(model, inputs, samples)
+
+
+def _runtime_runner(model, backend, args, cfg, inputs, workdir):
+    """Session run + numpy decoding of the exported ``model``."""
+    from projects.MonoDGP.monodgp.deployment import (DecodeSettings,
+                                                     decode_detections,
+                                                     export_onnx,
+                                                     open_session)
+    shape = tuple(args.shape)
+    path = export_onnx(model, osp.join(workdir, f'{backend}.onnx'), shape,
+                       batch=args.batch)
+    session = open_session(backend, path, args.threads)
+    cam2img = np.repeat(camera(shape)[None].astype(np.float32), args.batch,
+                        0)
+    feeds = dict(img=inputs['imgs'].cpu().numpy(), cam2img=cam2img,
+                 ori_shape=np.array([shape] * args.batch, np.float32))
+    settings = DecodeSettings.from_model_cfg(cfg.model)
 
     def run():
-        with torch.no_grad():
-            predict(model, inputs, samples)
+        outs = session.run(feeds)
+        return [
+            decode_detections({k: v[i] for k, v in outs.items()},
+                              cam2img[i], shape, shape, settings)
+            for i in range(args.batch)
+        ]
 
-    with PeakMemory(args.device) as mem:
-        times = time_calls(run, args.runs, args.warmup, args.device)
-    return times, mem.peak_mb
+    return run
 
 
 def build_optim_wrapper(model, cfg):
@@ -536,28 +633,16 @@ def _baddbmm_macs(inputs, outputs):
     return batch * rows * inner * get_shape(inputs[2])[-1]
 
 
-@contextlib.contextmanager
-def grid_sample_sampling(model):
-    """Run deformable attention through mmcv's grid_sample fallback.
-
-    The tracer behind the MAC counters cannot see inside the sparse CPU
-    sampler (a custom autograd function); the fallback computes the same
-    values with ops they count, so MACs do not depend on the sampler.
-    """
-    modules = [m for m in model.modules() if hasattr(m, 'cpu_sampler')]
-    saved = [m.cpu_sampler for m in modules]
-    for module in modules:
-        module.cpu_sampler = 'grid_sample'
-    try:
-        yield
-    finally:
-        for module, sampler in zip(modules, saved):
-            module.cpu_sampler = sampler
-
-
 def count_macs(model, args):
-    """MACs of one inference forward with mmengine and torch counters."""
-    with grid_sample_sampling(model):
+    """MACs of one inference forward with mmengine and torch counters.
+
+    Deformable attention runs on mmcv's grid_sample fallback while
+    counting: the tracer behind the counters cannot see inside the sparse
+    CPU sampler (a custom autograd function); the fallback computes the
+    same values with ops they count, so MACs do not depend on the sampler.
+    """
+    from projects.MonoDGP.monodgp.layers import use_cpu_sampler
+    with use_cpu_sampler(model, 'grid_sample'):
         return _count_macs(model, args)
 
 
@@ -679,13 +764,16 @@ def benchmark_config(path, args):
     if _monoflex_head(model) is not None:
         result['note'] = MONOFLEX_NOTE
     # first: the later phases raise the resident set the peak is taken above
-    times, peak = measure_latency(model, args)
-    result.update(
-        latency_median_s=statistics.median(times),
-        latency_min_s=min(times),
-        latency_max_s=max(times),
-        latency_runs=len(times),
-        peak_mem_mb=peak)
+    result['backends'] = {}
+    for backend in args.backend:
+        times, peak = measure_latency(model, args, backend, cfg)
+        result['backends'][backend] = dict(
+            latency_median_s=statistics.median(times),
+            latency_min_s=min(times),
+            latency_max_s=max(times),
+            latency_runs=len(times),
+            peak_mem_mb=peak)
+    result.update(result['backends'][args.backend[0]])
     if not args.no_flops:
         result.update(count_macs(model, args))
     result['train_step_median_s'] = None
@@ -720,6 +808,7 @@ def benchmark_subprocess(path, args):
                 argv += [f'--{name}', str(value)]
         argv += [f'--{name.replace("_", "-")}' for name in
                  ('no_train', 'no_flops') if getattr(args, name)]
+        argv += ['--backend', *args.backend]
         if args.cfg_options:
             argv += ['--cfg-options', *args.cfg_options]
         subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
@@ -727,12 +816,69 @@ def benchmark_subprocess(path, args):
             return json.load(f)['results'][path]
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux), else the platform's machine."""
+    try:
+        with open('/proc/cpuinfo') as f:
+            for line in f:
+                if line.startswith('model name'):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+# ----------------------------------------------------------- official
+def official_latency(args):
+    """The official model's latency, timed by its harness in its venv.
+
+    Runs ``official_cpu_harness.py latency`` (``OFFICIAL_DIR/venv``'s
+    Python, ``OFFICIAL_DIR/MonoDGP``) with this run's threads, runs and
+    warm-up, and reads the JSON it writes.
+
+    Returns:
+        dict: ``latency_median_s`` / ``min`` / ``max``, ``latency_runs``,
+        ``threads``, ``torch`` (the official venv's) and the harness path.
+
+    Raises:
+        ValueError: If the official folder, its venv or the harness is
+            missing, or the shape is not the harness's 384x1280.
+    """
+    import tempfile
+    root = args.official
+    python = osp.join(root, 'venv', 'bin', 'python')
+    if not root or not osp.isfile(python):
+        raise ValueError('--official needs OFFICIAL_DIR with venv/bin/python '
+                         f'and MonoDGP/ (got {root!r})')
+    if not osp.isfile(args.official_harness):
+        raise ValueError(f'official harness {args.official_harness!r} does '
+                         'not exist (--official-harness)')
+    if tuple(args.shape) != OFFICIAL_SHAPE or args.batch != 1:
+        raise ValueError('--official times batch 1 at 384x1280 only')
+    threads = args.threads or torch.get_num_threads()
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, OFFICIAL_DIR=root, MONODGP_RESULTS=tmp)
+        subprocess.run([
+            python, args.official_harness, 'latency', '--runs',
+            str(args.runs), '--warmup', str(args.warmup), '--threads',
+            str(threads)
+        ], check=True, env=env, stdout=subprocess.DEVNULL)
+        with open(osp.join(tmp, 'latency.json')) as f:
+            data = json.load(f)
+    timed = data['by_threads'][str(threads)]
+    return dict(
+        latency_median_s=timed['median_s'], latency_min_s=timed['min_s'],
+        latency_max_s=timed['max_s'], latency_runs=len(timed['times_s']),
+        threads=threads, torch=data['_env']['torch'],
+        harness=args.official_harness)
+
+
 def environment(args):
     """Machine and software facts the numbers depend on."""
     env = dict(
         torch=torch.__version__,
         python=platform.python_version(),
-        machine=platform.processor() or platform.machine(),
+        machine=cpu_model(),
         cpu_count=os.cpu_count(),
         threads=torch.get_num_threads(),
         load_avg_1m=os.getloadavg()[0],
@@ -784,12 +930,44 @@ def markdown_table(results):
     return '\n'.join(rows)
 
 
+def latency_table(results, official=None):
+    """One row per (config, backend), with the ratio to the official
+    median when the official code was timed."""
+    rows = [
+        '| config | backend | latency median / min / max (s) | ratio to '
+        'official (median) |', '|---|---|---|---|'
+    ]
+
+    def cells(r):
+        return (f"{r['latency_median_s']:.3f} / {r['latency_min_s']:.3f} / "
+                f"{r['latency_max_s']:.3f}")
+
+    if official:
+        rows.append(f"| official MonoDGP | torch {official['torch']} | "
+                    f'{cells(official)} | 1.00 |')
+    for r in results:
+        for backend, timed in r.get('backends', {}).items():
+            ratio = '-'
+            if official:
+                ratio = format(
+                    timed['latency_median_s'] /
+                    official['latency_median_s'], '.2f')
+            rows.append(f"| {osp.basename(r['config'])} | {backend} | "
+                        f'{cells(timed)} | {ratio} |')
+    return '\n'.join(rows)
+
+
 def main(argv=None):
     """Benchmark every config and print / write the results."""
     args = parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     configs = expand_configs(args.configs)
+    load_before = os.getloadavg()[0]
+    official = None
+    if args.official is not None:
+        print('timing the official code', file=sys.stderr, flush=True)
+        official = official_latency(args)
     results = {}
     for path in configs:
         print(f'benchmarking {path}', file=sys.stderr, flush=True)
@@ -804,13 +982,16 @@ def main(argv=None):
                 error=f'exit status {err.returncode} (traceback above; '
                 'run this config alone to reproduce)')
     env = environment(args)
+    env['load_avg_1m_before'] = load_before
     print(markdown_table(list(results.values())))
+    if official or len(args.backend) > 1 or args.backend != ['torch']:
+        print('\n' + latency_table(list(results.values()), official))
     print('\n' + ', '.join(f'{k}={v}' for k, v in env.items()))
     if args.json:
         os.makedirs(osp.dirname(osp.abspath(args.json)), exist_ok=True)
         with open(args.json, 'w') as f:
-            json.dump(dict(environment=env, results=results), f, indent=2,
-                      default=str)
+            json.dump(dict(environment=env, official=official,
+                           results=results), f, indent=2, default=str)
     return results
 
 
