@@ -61,8 +61,8 @@ def test_bf16_outputs_float32_and_near_fp32(model):
 
 
 def test_bf16_runs_the_network_in_bfloat16(model):
-    """Convolutions and linear layers see bfloat16; the head and the
-    deformable sampling see float32."""
+    """Convolutions and linear layers see bfloat16; the location
+    arithmetic, the deformable sampling and the head see float32."""
     seen = {}
 
     def hook(name):
@@ -78,23 +78,28 @@ def test_bf16_runs_the_network_in_bfloat16(model):
         model.bbox_head.depth_branches[-1].register_forward_hook(
             hook('depth_branch')),
     ]
-    original = attn.sample
+    original, original_loc = attn.sample, attn.offset_locations
 
     def sample(*args):
         out = original(*args)
         seen['sampling'] = out.dtype
         return out
 
-    attn.sample = sample
+    def offset_locations(*args):
+        out = original_loc(*args)
+        seen['locations'] = out.dtype
+        return out
+
+    attn.sample, attn.offset_locations = sample, offset_locations
     try:
         _forward(model, BF16)
     finally:
-        attn.sample = original
+        attn.sample, attn.offset_locations = original, original_loc
         for handle in handles:
             handle.remove()
     assert seen == dict(conv1=torch.bfloat16, value_proj=torch.bfloat16,
-                        offsets=torch.float32, sampling=torch.float32,
-                        depth_branch=torch.float32)
+                        offsets=torch.bfloat16, locations=torch.float32,
+                        sampling=torch.float32, depth_branch=torch.float32)
 
 
 def test_fp32_is_untouched_by_the_switch(model):

@@ -60,15 +60,30 @@ def test_gradcheck():
                                                              w), inputs)
 
 
-def test_float32_and_float64_index_paths_agree(monkeypatch):
+def test_int32_and_int64_index_paths_agree(monkeypatch):
     inputs = _inputs(torch.float32)
     out32 = multi_scale_deformable_attn_sparse(inputs[0], SHAPES, *inputs[1:])
-    # force the float64 column ids used for very large batches
-    monkeypatch.setattr(sparse_deformable_sampling, '_FLOAT32_EXACT_INT', 1)
+    # force the int64 CSR indices used for very large batches
+    monkeypatch.setattr(sparse_deformable_sampling, '_INT32_LIMIT', 1)
     out64 = multi_scale_deformable_attn_sparse(inputs[0], SHAPES, *inputs[1:])
     torch.testing.assert_close(out32, out64)
     ref = multi_scale_deformable_attn_pytorch(inputs[0], SHAPES, *inputs[1:])
     torch.testing.assert_close(out32, ref, rtol=1e-5, atol=1e-5)
+
+
+def test_far_outside_and_edge_locations_match_mmcv():
+    """Corners just inside, on and far beyond every border, exactly."""
+    value, _, weights = _inputs(torch.float64, bs=1, num_queries=9)
+    coords = torch.tensor([-3.0, -0.2, -1e-9, 0.0, 0.03, 0.5, 0.97, 1.0,
+                           1.2, 4.0], dtype=torch.float64)
+    gen = torch.Generator().manual_seed(1)
+    pick = torch.randint(0, len(coords), (*weights.shape, 2), generator=gen)
+    locations = coords[pick]
+    ref = multi_scale_deformable_attn_pytorch(value, SHAPES, locations,
+                                              weights)
+    out = multi_scale_deformable_attn_sparse(value, SHAPES, locations,
+                                             weights)
+    torch.testing.assert_close(out, ref, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize('ref_dims', [2, 4, 6])

@@ -10,7 +10,8 @@ a CPU with AMX or AVX512-BF16, oneDNN's fast path), and the backbone input
 is channels-last. The parts where rounding would move the result are kept
 in float32 with :func:`float32`:
 
-- deformable attention: the sampling offsets, the sampling locations, the
+- deformable attention: the sampling locations (reference plus the
+  projected offsets, which come from a bfloat16 linear layer), the
   softmax of the attention weights and the bilinear sampling itself;
 - the reference chain of both decoders (initial reference projection and
   every box refinement);

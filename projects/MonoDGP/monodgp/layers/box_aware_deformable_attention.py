@@ -105,6 +105,10 @@ class BoxAwareDeformableAttention(MultiScaleDeformableAttention):
                            spatial_shapes: Tensor) -> Tensor:
         """Normalised sampling locations.
 
+        Under bf16 autocast the offset projection runs in bfloat16 (a
+        relative error of 2^-9 of an offset, a few pixels) and the
+        location arithmetic in float32 (:meth:`offset_locations`).
+
         Args:
             query (Tensor): Has shape (bs, num_queries, embed_dims), query
                 position already added.
@@ -120,6 +124,23 @@ class BoxAwareDeformableAttention(MultiScaleDeformableAttention):
         offsets = self.sampling_offsets(query).view(
             bs, num_queries, self.num_heads, self.num_levels,
             self.num_points, 2)
+        return float32(self.offset_locations, offsets, reference_points,
+                       spatial_shapes)
+
+    def offset_locations(self, offsets: Tensor, reference_points: Tensor,
+                         spatial_shapes: Tensor) -> Tensor:
+        """Reference plus scaled offsets (see :meth:`sampling_locations`).
+
+        Args:
+            offsets (Tensor): Has shape (bs, num_queries, num_heads,
+                num_levels, num_points, 2).
+            reference_points (Tensor): Has shape (bs, num_queries,
+                num_levels, 2 | 4 | 6).
+            spatial_shapes (Tensor): (H, W) per level, (num_levels, 2).
+
+        Returns:
+            Tensor: The shape of ``offsets``.
+        """
         if reference_points.shape[-1] == 6:
             reference_points = box6d_to_sampling_box(reference_points)
         if reference_points.shape[-1] == 2:
@@ -192,8 +213,8 @@ class BoxAwareDeformableAttention(MultiScaleDeformableAttention):
         weights = float32(torch.softmax, logits, -1).view(
             bs, num_queries, self.num_heads, self.num_levels,
             self.num_points)
-        locations = float32(self.sampling_locations, query, reference_points,
-                            spatial_shapes)
+        locations = self.sampling_locations(query, reference_points,
+                                            spatial_shapes)
         output = float32(self.sample, value, spatial_shapes,
                          level_start_index, locations, weights)
         output = self.output_proj(output)

@@ -8,7 +8,9 @@ fallback is ~30 % of MonoDGP's CPU inference time. Here the bilinear
 corner weights times the attention weights form a sparse matrix ``A`` of
 shape (bs * num_queries * num_heads, bs * num_keys * num_heads) with exactly
 ``num_levels * num_points * 4`` entries per row, so the whole sampling and
-weighted sum is one CSR x dense product ``A @ value``. Same inputs, same
+weighted sum is one CSR x dense product ``A @ value``; ``value`` gets a
+zero border per level first, so that every corner is a valid column and
+the zero padding needs no per-corner mask. Same inputs, same
 outputs as mmcv's fallback (bilinear, zero padding, ``align_corners=False``)
 up to float rounding; gradients for value, sampling locations and attention
 weights are provided.
@@ -17,43 +19,66 @@ import warnings
 from typing import Tuple
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 from torch.autograd import Function
 
 __all__ = ['multi_scale_deformable_attn_sparse']
 
-#: largest integer a float32 represents exactly; column ids are built in
-#: the sampling dtype and must stay below it.
-_FLOAT32_EXACT_INT = 2**24
 #: CSR indices are int32 (what MKL's sparse product takes) below this.
 _INT32_LIMIT = 2**31
+#: Zero border of every level's map, in pixels, before and after each
+#: axis: any bilinear corner of a coordinate clamped to [-1, size] lands
+#: in the padded map, and a corner outside the map reads a zero, so no
+#: mask or index clamp per corner is needed (zero padding, as grid_sample).
+_PAD_BEFORE, _PAD_AFTER = 1, 2
 
 
-def _bilinear_axis(coord: Tensor,
-                   size: Tensor) -> Tuple[Tuple[Tensor, Tensor], Tuple[
-                       Tensor, Tensor]]:
-    """Both bilinear neighbours of pixel coordinates along one axis.
+def _padded_value(value: Tensor, shapes) -> Tensor:
+    """``value`` with a zero border around every level's map.
 
     Args:
-        coord (Tensor): Pixel coordinates (pixel centres at integers).
-        size (Tensor): Number of pixels, broadcastable to ``coord``.
+        value (Tensor): Has shape (bs, num_keys, num_heads, head_dims).
+        shapes (list[tuple[int, int]]): (H, W) of each level.
 
     Returns:
-        tuple: ``(w0, w1), (i0, i1)``: the weights of the lower and upper
-        neighbour (0 where the neighbour is outside the map: zero padding)
-        and their indices clamped into the map.
+        Tensor: Has shape (bs, num_padded_keys, num_heads, head_dims),
+        level by level, each (H + 3) x (W + 3) row-major.
     """
-    lower = coord.detach().floor()
-    frac = coord - lower
-    last = size - 1
-    w0 = (1 - frac) * ((lower >= 0) & (lower <= last))
-    w1 = frac * ((lower >= -1) & (lower < last))
-    # a NaN coordinate keeps its NaN weight (as grid_sample's output) but
-    # must not become an out-of-range index
-    lower = lower.nan_to_num(0.0)
-    i0 = lower.clamp_min(0).minimum(last)
-    i1 = (lower + 1).clamp_min(0).minimum(last)
-    return (w0, w1), (i0, i1)
+    bs, _, num_heads, head_dims = value.shape
+    pad = (0, 0, 0, 0, _PAD_BEFORE, _PAD_AFTER, _PAD_BEFORE, _PAD_AFTER)
+    levels = value.split([h * w for h, w in shapes], dim=1)
+    return torch.cat([
+        F.pad(level.view(bs, h, w, num_heads, head_dims), pad).flatten(1, 2)
+        for level, (h, w) in zip(levels, shapes)
+    ], 1)
+
+
+def _corners(locations: Tensor,
+             size: Tensor) -> Tuple[Tensor, Tensor]:
+    """Lower bilinear neighbour in the padded map and the fraction.
+
+    Args:
+        locations (Tensor): Normalised coordinates along one axis, in
+            [0, 1] inside the map.
+        size (Tensor): Pixels of the unpadded map, broadcastable.
+
+    Returns:
+        tuple: ``(lower, frac)``: the lower neighbour's index in the padded
+        map (float, integral) and the weight of the upper neighbour
+        (NaN where the location is not finite, as grid_sample's output).
+    """
+    # pixel coordinate (centres at integers, align_corners=False) shifted
+    # by the border: locations * size - 0.5 + _PAD_BEFORE
+    coord = torch.addcmul(
+        locations.new_tensor(_PAD_BEFORE - 0.5), locations, size)
+    # beyond [-1, size] both neighbours are zero: clamping keeps them so
+    clamped = torch.clamp(coord, min=torch.zeros_like(size),
+                          max=size + _PAD_BEFORE)
+    lower = clamped.detach().nan_to_num(0.0).floor_()
+    # + coord * 0: NaN for a NaN / infinite location, else + 0
+    return lower, torch.addcmul(clamped - lower, coord,
+                                coord.new_zeros(()))
 
 
 def _csr(crow: Tensor, cols: Tensor, weights: Tensor, num_cols: int) -> Tensor:
@@ -121,41 +146,52 @@ def multi_scale_deformable_attn_sparse(value: Tensor,
     """
     bs, num_keys, num_heads, head_dims = value.shape
     _, num_queries, _, num_levels, num_points, _ = sampling_locations.shape
-    num_cols = bs * num_keys * num_heads
-    index_dtype = (
-        sampling_locations.dtype
-        if num_cols < _FLOAT32_EXACT_INT else torch.float64)
-    locations = sampling_locations.to(index_dtype)
-    shapes = value_spatial_shapes.to(index_dtype)
-    heights = shapes[:, 0].view(num_levels, 1)
-    widths = shapes[:, 1].view(num_levels, 1)
-    areas = shapes[:, 0] * shapes[:, 1]
-    starts = areas.cumsum(0) - areas
-    (wx, ix) = _bilinear_axis(locations[..., 0] * widths - 0.5, widths)
-    (wy, iy) = _bilinear_axis(locations[..., 1] * heights - 0.5, heights)
-    # column of key (b, k, h) in value.reshape(bs * num_keys * num_heads, .)
-    batch_head = (
-        torch.arange(bs, dtype=index_dtype, device=value.device).view(
-            bs, 1, 1) * (num_keys * num_heads) +
-        torch.arange(num_heads, dtype=index_dtype, device=value.device).view(
-            1, 1, num_heads)).view(bs, 1, num_heads, 1, 1)
-    cols, weights = [], []
-    for k in range(2):
-        row_start = (iy[k] * widths + starts.view(num_levels, 1)) * num_heads
-        row_start = row_start + batch_head
-        row_weight = wy[k] * attention_weights
-        for j in range(2):
-            cols.append(row_start + ix[j] * num_heads)
-            weights.append(row_weight * wx[j].to(row_weight.dtype))
+    shapes = [(int(h), int(w)) for h, w in value_spatial_shapes.tolist()]
+    padded = _padded_value(value, shapes)
+    num_cols = bs * padded.shape[1] * num_heads
     per_row = num_levels * num_points * 4
     num_rows = bs * num_queries * num_heads
     int_dtype = (torch.int32 if num_rows * per_row < _INT32_LIMIT
                  and num_cols < _INT32_LIMIT else torch.int64)
-    cols = torch.stack(cols, -1).reshape(-1).to(int_dtype)
-    weights = torch.stack(weights, -1).reshape(-1).to(value.dtype)
+    dtype, device = sampling_locations.dtype, value.device
+    heights = torch.tensor([h for h, _ in shapes], dtype=dtype,
+                           device=device).view(num_levels, 1)
+    widths = torch.tensor([w for _, w in shapes], dtype=dtype,
+                          device=device).view(num_levels, 1)
+    x0, fx = _corners(sampling_locations[..., 0], widths)
+    y0, fy = _corners(sampling_locations[..., 1], heights)
+    # column of padded key (b, y, x, h) in padded.reshape(num_cols, .):
+    # (b * padded_keys + start_l + y * padded_w_l + x) * heads + h; exact
+    # in the sampling dtype (far below 2 ** 24 for any feature map)
+    padded_w = [w + _PAD_BEFORE + _PAD_AFTER for _, w in shapes]
+    areas = [(h + _PAD_BEFORE + _PAD_AFTER) * pw
+             for (h, _), pw in zip(shapes, padded_w)]
+    starts = [sum(areas[:lvl]) for lvl in range(num_levels)]
+    row_stride = torch.tensor(padded_w, dtype=dtype,
+                              device=device).view(num_levels, 1) * num_heads
+    base = (torch.arange(bs, dtype=dtype, device=device).view(
+        bs, 1, 1, 1, 1) * (padded.shape[1] * num_heads) +
+            torch.arange(num_heads, dtype=dtype, device=device).view(
+                1, 1, num_heads, 1, 1) +
+            torch.tensor(starts, dtype=dtype, device=device).view(
+                1, 1, 1, num_levels, 1) * num_heads)
+    col00 = torch.addcmul(base, y0, row_stride).add_(
+        x0, alpha=num_heads).to(int_dtype)
+    # the four corners (y, x) = 00, 01, 10, 11 of each sampling point
+    corner_offsets = torch.stack([
+        torch.zeros_like(row_stride), row_stride * 0 + num_heads,
+        row_stride, row_stride + num_heads
+    ], -1).to(int_dtype)  # (num_levels, 1, 4)
+    cols = (col00.unsqueeze(-1) + corner_offsets).reshape(-1)
+    weight_y1 = attention_weights * fy.to(attention_weights.dtype)
+    weight_y0 = attention_weights - weight_y1
+    fx = fx.to(attention_weights.dtype)
+    weight_01, weight_11 = weight_y0 * fx, weight_y1 * fx
+    weights = torch.stack([
+        weight_y0 - weight_01, weight_01, weight_y1 - weight_11, weight_11
+    ], -1).reshape(-1).to(value.dtype)
     crow = torch.arange(
-        0, num_rows * per_row + 1, per_row, dtype=int_dtype,
-        device=value.device)
+        0, num_rows * per_row + 1, per_row, dtype=int_dtype, device=device)
     output = _RowSparseMatmul.apply(weights, cols, crow,
-                                    value.reshape(num_cols, head_dims))
+                                    padded.reshape(num_cols, head_dims))
     return output.view(bs, num_queries, num_heads * head_dims)
