@@ -71,7 +71,9 @@ def test_bf16_runs_the_network_in_bfloat16(model):
         return record
 
     attn = model.encoder.layers[0].self_attn
+    decoder_attn = model.decoder_3d.layers[0].cross_attn
     handles = [
+        decoder_attn.value_proj.register_forward_hook(hook('decoder')),
         model.backbone.conv1.register_forward_hook(hook('conv1')),
         attn.value_proj.register_forward_hook(hook('value_proj')),
         attn.sampling_offsets.register_forward_hook(hook('offsets')),
@@ -99,7 +101,8 @@ def test_bf16_runs_the_network_in_bfloat16(model):
             handle.remove()
     assert seen == dict(conv1=torch.bfloat16, value_proj=torch.bfloat16,
                         offsets=torch.bfloat16, locations=torch.float32,
-                        sampling=torch.float32, depth_branch=torch.float32)
+                        sampling=torch.float32, decoder=torch.float32,
+                        depth_branch=torch.float32)
 
 
 def test_fp32_is_untouched_by_the_switch(model):

@@ -215,11 +215,14 @@ class MonoDGP(DetectionTransformer):
         memory = self.forward_encoder(**encoder_inputs)['memory']
         depth = self.forward_depth(region, decoder_inputs)
         query_inputs = self.pre_decoder(memory, len(batch_data_samples))
-        out_2d = self.forward_decoder(
-            memory=memory, **query_inputs, **decoder_inputs)
-        out_3d = self.forward_decoder_3d(
-            memory=memory, out_2d=out_2d, query_inputs=query_inputs,
-            depth=depth, **decoder_inputs)
+        # both decoders in float32 under bf16 autocast (50 queries: cheap;
+        # they set the boxes and the depth the head decodes)
+        out_2d = float32(
+            self.forward_decoder, memory=memory, **query_inputs,
+            **decoder_inputs)
+        out_3d = float32(
+            self.forward_decoder_3d, memory=memory, out_2d=out_2d,
+            query_inputs=query_inputs, depth=depth, **decoder_inputs)
         return dict(
             **out_3d,
             hidden_states_2d=out_2d.get('hidden_states'),

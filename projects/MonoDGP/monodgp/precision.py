@@ -3,7 +3,7 @@
 
 ``MonoDGP(inference_precision='bf16')`` (``--cfg-options
 model.inference_precision=bf16``) runs the backbone, the input projection,
-the region head, the encoders and both decoders under
+the region head, the visual encoder and the depth predictor under
 ``torch.autocast(dtype=torch.bfloat16)`` when the model is not training:
 convolutions, linear layers and attention matmuls then run in bfloat16 (on
 a CPU with AMX or AVX512-BF16, oneDNN's fast path), and the backbone input
@@ -13,8 +13,10 @@ in float32 with :func:`float32`:
 - deformable attention: the sampling locations (reference plus the
   projected offsets, which come from a bfloat16 linear layer), the
   softmax of the attention weights and the bilinear sampling itself;
-- the reference chain of both decoders (initial reference projection and
-  every box refinement);
+- both decoders (2D and 3D: their 50 queries, the reference chain, their
+  box refinements and their cross-attention on the memory, whose value
+  projection then reads the bfloat16 memory in float32), and the initial
+  reference projection;
 - the depth-map softmax of the depth predictor;
 - the whole prediction head: class, box, size, heading and depth branches
   and the geometry-error depth ``f * H / h + Z_err``.
