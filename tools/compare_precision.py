@@ -12,8 +12,9 @@ a real frame (default: KITTI training frame 000007 of ``tests/data``) run
 through the config's test pipeline and data preprocessor. For each it
 prints the largest absolute difference of the class logits, the 6-D boxes,
 the 3D sizes and the heading, and the largest absolute and relative
-difference of the depth (and the median relative one), over all queries of the last decoder layer (and over the queries
-whose class probability is at least the config's threshold, if any).
+difference of the depth (and the median relative one), over all queries
+of the last decoder layer (and over the queries whose class probability
+is at least the config's threshold, if any).
 """
 import argparse
 import json
