@@ -114,12 +114,12 @@ def test_graph_has_standard_ops_only(exported):
 
 
 def test_missing_packages_are_named(monkeypatch, tmp_path):
-    from projects.MonoDGP.monodgp.deployment import optional
-    monkeypatch.setattr(optional.importlib.util, 'find_spec',
-                        lambda name: None)
+    from projects.MonoDGP.monodgp.deployment import optional, runtimes
+    model = init_model(CONFIG, None, cfg_options=_options())
+    for module in (optional, runtimes):
+        monkeypatch.setattr(module, 'package_available', lambda name: False)
     with pytest.raises(BackendUnavailableError, match='deploy.txt'):
         open_session('onnxruntime', str(tmp_path / 'x.onnx'))
-    model = init_model(CONFIG, None, cfg_options=_options())
     with pytest.raises(BackendUnavailableError, match='onnx package'):
         export_onnx(model, str(tmp_path / 'x.onnx'), INPUT_SHAPE)
 

@@ -32,7 +32,7 @@ from torch import Tensor, nn
 from torch.nn.init import normal_
 
 from .layers import (DepthGuidedDecoder3D, VisualDecoder2D, VisualEncoder,
-                     group_self_attn_mask)
+                     attention_outputs_only, group_self_attn_mask)
 from .monodgp_head import original_cam2img
 from .precision import FP32, autocast, check_precision, float32, to_float32
 
@@ -123,6 +123,9 @@ class MonoDGP(DetectionTransformer):
         self.encoder = VisualEncoder(**encoder)
         self.decoder = decoder and VisualDecoder2D(**decoder)
         self.decoder_3d = DepthGuidedDecoder3D(**decoder_3d)
+        # nothing reads the attention maps of the depth encoder's and the
+        # decoders' multi-head attention: torch's fused kernel instead
+        attention_outputs_only(self)
         self._init_layers()
 
     def backbone_channels(self) -> List[int]:

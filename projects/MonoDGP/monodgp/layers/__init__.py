@@ -4,11 +4,12 @@ from .box_aware_deformable_attention import (CPU_SAMPLERS,
                                              box6d_to_sampling_box,
                                              use_cpu_sampler)
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
-from .monodgp_layers import (DepthGuidedDecoder3D, DepthGuidedDecoderLayer3D,
+from .monodgp_layers import (AttentionOutputOnly, DepthGuidedDecoder3D,
+                             DepthGuidedDecoderLayer3D,
                              VisualDecoder2D, VisualDecoderLayer2D,
                              VisualEncoder, VisualEncoderLayer,
-                             group_self_attn_mask, refine_reference,
-                             scale_by_valid_ratios)
+                             attention_outputs_only, group_self_attn_mask,
+                             refine_reference, scale_by_valid_ratios)
 
 __all__ = [
     'BoxAwareDeformableAttention', 'box6d_to_sampling_box', 'CPU_SAMPLERS',
@@ -16,5 +17,6 @@ __all__ = [
     'DepthGuidedDecoder3D', 'DepthGuidedDecoderLayer3D', 'VisualDecoder2D',
     'VisualDecoderLayer2D', 'VisualEncoder', 'VisualEncoderLayer',
     'group_self_attn_mask', 'refine_reference',
-    'scale_by_valid_ratios', 'multi_scale_deformable_attn_sparse'
+    'scale_by_valid_ratios', 'multi_scale_deformable_attn_sparse',
+    'AttentionOutputOnly', 'attention_outputs_only'
 ]

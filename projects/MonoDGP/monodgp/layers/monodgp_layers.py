@@ -26,7 +26,8 @@ from .box_aware_deformable_attention import BoxAwareDeformableAttention
 __all__ = [
     'VisualEncoderLayer', 'VisualEncoder', 'VisualDecoderLayer2D',
     'VisualDecoder2D', 'DepthGuidedDecoderLayer3D', 'DepthGuidedDecoder3D',
-    'refine_reference', 'scale_by_valid_ratios', 'group_self_attn_mask'
+    'refine_reference', 'scale_by_valid_ratios', 'group_self_attn_mask',
+    'AttentionOutputOnly', 'attention_outputs_only'
 ]
 
 #: Per-coordinate index into (w_ratio, h_ratio) for (cx, cy, l, r, t, b).
@@ -52,6 +53,32 @@ def refine_reference(delta: Tensor, reference: Tensor) -> Tensor:
     assert reference.shape[-1] == 2, reference.shape
     centre = delta[..., :2] + inverse_sigmoid(reference)
     return torch.cat([centre, delta[..., 2:]], -1).sigmoid()
+
+
+class AttentionOutputOnly(nn.MultiheadAttention):
+    """``nn.MultiheadAttention`` that never returns the head-averaged
+    attention weights (``need_weights=False``).
+
+    mmcv's ``MultiheadAttention`` keeps only the output of its
+    ``nn.MultiheadAttention`` but calls it with torch's default
+    ``need_weights=True``, which materialises and averages every attention
+    map (8 x 1920 x 1920 in the depth encoder); without them torch runs
+    its fused scaled-dot-product kernel. Same parameters, same output up
+    to float rounding.
+    """
+
+    def forward(self, *args, **kwargs):
+        kwargs['need_weights'] = False
+        return super().forward(*args, **kwargs)
+
+
+def attention_outputs_only(module: nn.Module) -> nn.Module:
+    """Make every ``nn.MultiheadAttention`` in ``module`` an
+    :class:`AttentionOutputOnly` (in place; parameters untouched)."""
+    for child in module.modules():
+        if type(child) is nn.MultiheadAttention:
+            child.__class__ = AttentionOutputOnly
+    return module
 
 
 def _refine_with(reg_branch: nn.Module, query: Tensor,
