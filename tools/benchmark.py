@@ -44,7 +44,8 @@ Reported per config:
   configs): ``torch`` (``model.predict``, fp32), ``torch-bf16`` (the same
   with ``model.inference_precision='bf16'``), ``onnxruntime`` /
   ``openvino`` (the model exported to ONNX in float32, one session run
-  plus the numpy decoding of ``deployment.decode_detections``). The
+  plus the numpy decoding of ``deployment.decode_detections``),
+  ``openvino-bf16`` (the same graph in OpenVINO's bfloat16). The
   top-level ``latency_*`` keys are the first backend's.
 * ``official`` (``--official``): the official MonoDGP code timed by
   ``official_cpu_harness.py latency`` in its own venv, in this run, before
@@ -58,7 +59,7 @@ Usage::
         [--shape 384 1280] [--batch 1] [--threads N] [--runs 20]
         [--warmup 3] [--train-batch 2 8] [--train-runs 3] [--no-train]
         [--no-flops] [--json PATH] [--profile DIR]
-        [--backend torch torch-bf16 onnxruntime openvino]
+        [--backend torch torch-bf16 onnxruntime openvino openvino-bf16]
         [--official [OFFICIAL_DIR]] [--official-harness PATH]
 """
 import argparse
@@ -93,7 +94,8 @@ ORI_SHAPE = (375, 1242)
 HEATMAP_STRIDE = 4
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
 #: what runs inference: torch fp32, torch bf16 autocast, exported graphs
-BACKENDS = ('torch', 'torch-bf16', 'onnxruntime', 'openvino')
+BACKENDS = ('torch', 'torch-bf16', 'onnxruntime', 'openvino',
+            'openvino-bf16')
 #: the official code's CPU harness (shared/ beside the clone)
 DEFAULT_HARNESS = osp.join(REPO_ROOT, '..', 'shared', 'tools',
                            'official_cpu_harness.py')

@@ -3,7 +3,7 @@
 weights: fp32 and bf16 raw outputs of the same input, side by side.
 
     python tools/compare_precision.py GOLDEN [--image IMG --calib CALIB]
-        [--config CONFIG] [--json PATH]
+        [--config CONFIG] [--backend openvino-bf16 ...] [--json PATH]
 
 GOLDEN is a golden file of ``tools/compare_official_outputs.py
 --write-golden`` (the official weights, converted here as that tool does).
@@ -14,7 +14,9 @@ prints the largest absolute difference of the class logits, the 6-D boxes,
 the 3D sizes and the heading, and the largest absolute and relative
 difference of the depth (and the median relative one), over all queries
 of the last decoder layer (and over the queries whose class probability
-is at least the config's threshold, if any).
+is at least the config's threshold, if any). ``--backend`` adds the same
+comparison for exported graphs in ONNX Runtime / OpenVINO (against torch
+fp32, on the real frame; needs ``requirements/deploy.txt``).
 """
 import argparse
 import json
@@ -41,6 +43,9 @@ def parse_args(argv=None):
     parser.add_argument('--image', default=DEFAULT_IMAGE)
     parser.add_argument('--calib', default=DEFAULT_CALIB)
     parser.add_argument('--config', default=DEFAULT_CONFIG)
+    parser.add_argument('--backend', nargs='*', default=[],
+                        help='exported-graph backends to compare too, '
+                        'e.g. openvino-bf16')
     parser.add_argument('--json', help='write the differences here')
     return parser.parse_args(argv)
 
@@ -70,7 +75,38 @@ def differences(model, inputs, samples):
                 if k in ABS_KEYS + ('depth', )
             }
     model.inference_precision = FP32
-    ref, low = outs[FP32], outs[BF16]
+    return summarise(model, outs[FP32], outs[BF16])
+
+
+def backend_differences(model, backend, inputs, samples):
+    """torch fp32 vs an exported graph in ``backend``, same input."""
+    import tempfile
+
+    import numpy as np
+
+    from projects.MonoDGP.monodgp.deployment import (export_onnx,
+                                                     open_session,
+                                                     torch_outputs)
+    from projects.MonoDGP.monodgp.monodgp_head import original_cam2img
+    shape = tuple(inputs['imgs'].shape[-2:])
+    graph_inputs = dict(
+        img=inputs['imgs'],
+        cam2img=torch.tensor(
+            np.array([original_cam2img(s.metainfo) for s in samples]),
+            dtype=torch.float32),
+        ori_shape=torch.tensor([s.metainfo['ori_shape'][:2]
+                                for s in samples], dtype=torch.float32))
+    ref = torch_outputs(model, graph_inputs, shape)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = export_onnx(model, osp.join(tmp, 'model.onnx'), shape)
+        got = open_session(backend, path).run(
+            {k: v.numpy() for k, v in graph_inputs.items()})
+    return summarise(model, {k: torch.from_numpy(v) for k, v in ref.items()},
+                     {k: torch.from_numpy(v) for k, v in got.items()})
+
+
+def summarise(model, ref, low):
+    """Largest differences of ``low`` from ``ref`` (raw output dicts)."""
     probs = ref['cls_scores'].sigmoid().amax(-1)
     confident = probs >= model.bbox_head.test_cfg['score_thr']
     result = {f'{k}_max_abs': float((low[k] - ref[k]).abs().max())
@@ -107,8 +143,13 @@ def main(argv=None):
             make_data_samples(golden['inputs'])),
         real_frame=differences(model, *frame_batch(model, args.image,
                                                    args.calib)))
+    for backend in args.backend:
+        results[f'real_frame_{backend}'] = backend_differences(
+            model, backend, *frame_batch(model, args.image, args.calib))
     for name, diffs in results.items():
-        print(f'\n{name} (fp32 vs bf16, last decoder layer, '
+        versus = 'torch fp32 vs ' + (name.split('_', 2)[-1]
+                                     if name.count('_') > 1 else 'bf16')
+        print(f'\n{name} ({versus}, last decoder layer, '
               f'{torch.get_num_threads()} threads)')
         for key, value in diffs.items():
             print(f'  {key}: {value}')

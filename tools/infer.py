@@ -4,7 +4,7 @@
     python tools/infer.py IMAGE --calib CALIB --config CONFIG \
         --checkpoint CKPT --out-dir DIR [--score-thr T] [--device cpu] \
         [--trust-checkpoint] [--cfg-options model.backbone.depth=18 ...]
-        [--backend torch|onnxruntime|openvino] [--threads N]
+        [--backend torch|onnxruntime|openvino|openvino-bf16] [--threads N]
     python tools/infer.py IMAGE --calib-matrix FX 0 CX 0 FY CY 0 0 1 ...
 
 CALIB is a KITTI calib file (its ``P2`` line) or a text file with a 3x3 or
@@ -32,8 +32,9 @@ probability x exp(-log sigma) of the depth, which can exceed 1.
 ``.onnx``, exported from CONFIG at its input size; the packages of
 ``requirements/deploy.txt``); the config's pipeline and preprocessor make
 the input and a numpy function decodes, so the files are those of the
-torch model. ``--cfg-options model.inference_precision=bf16`` runs the
-torch model in bfloat16 (see ``projects/MonoDGP/monodgp/precision.py``).
+torch model (``openvino-bf16``: the graph in OpenVINO's bfloat16).
+``--cfg-options model.inference_precision=bf16`` runs the torch model in
+bfloat16 (see ``projects/MonoDGP/monodgp/precision.py``).
 
 The checkpoint must give every weight of the config's model. Bad input (a
 calib that cannot be a camera, a bad image, a missing, unsafe or foreign

@@ -2,10 +2,12 @@
 """ONNX Runtime and OpenVINO sessions of an exported MonoDGP graph.
 
 Both are optional (``requirements/deploy.txt``); a missing one raises
-:class:`BackendUnavailableError` naming the package. Both run the graph in
-float32, what it was exported in: OpenVINO's CPU plugin would otherwise
-run it in bfloat16 on CPUs with AMX / AVX512-BF16 (its default
-``INFERENCE_PRECISION_HINT`` there).
+:class:`BackendUnavailableError` naming the package. ``onnxruntime`` and
+``openvino`` run the graph in float32, what it was exported in (OpenVINO's
+CPU plugin would otherwise pick bfloat16 on CPUs with AMX / AVX512-BF16:
+its default ``INFERENCE_PRECISION_HINT`` there); ``openvino-bf16`` is that
+default, named for what it is (``tools/compare_precision.py`` measures
+what it costs).
 """
 import os.path as osp
 from typing import Dict, Optional, Union
@@ -21,11 +23,16 @@ __all__ = ['BACKENDS', 'BackendUnavailableError', 'backend_available',
 
 ONNXRUNTIME = 'onnxruntime'
 OPENVINO = 'openvino'
-BACKENDS = (ONNXRUNTIME, OPENVINO)
+OPENVINO_BF16 = 'openvino-bf16'
+BACKENDS = (ONNXRUNTIME, OPENVINO, OPENVINO_BF16)
 #: pip package of each backend.
-PACKAGES = {ONNXRUNTIME: 'onnxruntime', OPENVINO: 'openvino'}
-#: OpenVINO's precision of the float32 graph.
-OPENVINO_PRECISION = 'f32'
+PACKAGES = {
+    ONNXRUNTIME: 'onnxruntime',
+    OPENVINO: 'openvino',
+    OPENVINO_BF16: 'openvino'
+}
+#: OpenVINO's inference precision of each OpenVINO backend.
+OPENVINO_PRECISIONS = {OPENVINO: 'f32', OPENVINO_BF16: 'bf16'}
 
 
 def backend_available(backend: str) -> bool:
@@ -70,17 +77,19 @@ class OnnxRuntimeSession:
 
 
 class OpenVINOSession:
-    """An OpenVINO CPU model compiled from the graph, in float32.
+    """An OpenVINO CPU model compiled from the graph.
 
     Args:
         path (str): The ``.onnx`` file (or OpenVINO IR ``.xml``).
         threads (int, optional): Inference threads (default: OpenVINO's).
+        backend (str): ``'openvino'`` (float32) or ``'openvino-bf16'``.
     """
 
-    def __init__(self, path: str, threads: Optional[int] = None) -> None:
-        _require(OPENVINO)
+    def __init__(self, path: str, threads: Optional[int] = None,
+                 backend: str = OPENVINO) -> None:
+        _require(backend)
         import openvino as ov
-        config = {'INFERENCE_PRECISION_HINT': OPENVINO_PRECISION,
+        config = {'INFERENCE_PRECISION_HINT': OPENVINO_PRECISIONS[backend],
                   'PERFORMANCE_HINT': 'LATENCY'}
         if threads:
             config['INFERENCE_NUM_THREADS'] = threads
@@ -103,9 +112,6 @@ class OpenVINOSession:
         return {name: np.array(by_name[name]) for name in OUTPUT_NAMES}
 
 
-_SESSIONS = {ONNXRUNTIME: OnnxRuntimeSession, OPENVINO: OpenVINOSession}
-
-
 def open_session(
         backend: str, path: str, threads: Optional[int] = None
 ) -> Union[OnnxRuntimeSession, OpenVINOSession]:
@@ -118,4 +124,6 @@ def open_session(
     _require(backend)
     if not osp.isfile(path):
         raise FileNotFoundError(f'Exported model {path!r} does not exist')
-    return _SESSIONS[backend](path, threads)
+    if backend == ONNXRUNTIME:
+        return OnnxRuntimeSession(path, threads)
+    return OpenVINOSession(path, threads, backend)
