@@ -57,10 +57,12 @@ def test_tool_writes_documented_keys(tmp_path):
     assert result['macs_g'] > 0
     assert result['flops_g'] == pytest.approx(2 * result['macs_g'])
     by_op = result['macs_g_by_operator']
-    assert {'conv', 'linear', 'bmm', 'grid_sampler', 'baddbmm'} <= set(by_op)
+    assert {'conv', 'linear', 'grid_sampler',
+            'scaled_dot_product_attention'} <= set(by_op)
     assert sum(by_op.values()) == pytest.approx(result['macs_g'])
     assert result['macs_g_torch'] == pytest.approx(result['macs_g'], rel=0.1)
-    assert 'aten::baddbmm' not in result['macs_skipped_ops']
+    assert not {'aten::baddbmm', 'aten::scaled_dot_product_attention'} & set(
+        result['macs_skipped_ops'])
 
 
 def test_expand_configs_skips_bases():

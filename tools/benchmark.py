@@ -21,7 +21,9 @@ Reported per config:
   deformable attention, which MonoDGP's models are switched to while
   counting: the counters cannot trace its faster sparse CPU sampler, which
   computes the same values); ``aten::baddbmm`` (``nn.MultiheadAttention``'s
-  masked ``QK^T``) is added as a bmm. Skipped ops (listed under
+  masked ``QK^T``) is added as a bmm and
+  ``aten::scaled_dot_product_attention`` (its fused path) as its two
+  matmuls. Skipped ops (listed under
   ``macs_skipped_ops``, counted per call) include mmcv's compiled
   deformable conv (its MACs are missing: SMOKE/MonoFlex's DLA neck),
   softmax, activations, pooling and element-wise arithmetic.
@@ -68,6 +70,7 @@ import gc
 import glob
 import json
 import logging
+import math
 import os
 import os.path as osp
 import platform
@@ -635,6 +638,14 @@ def _baddbmm_macs(inputs, outputs):
     return batch * rows * inner * get_shape(inputs[2])[-1]
 
 
+def _sdpa_macs(inputs, outputs):
+    """MACs of ``scaled_dot_product_attention(q, k, v)``: QK^T and AV."""
+    from mmengine.analysis.jit_handles import get_shape
+    *lead, queries, dim = get_shape(inputs[0])
+    keys, value_dim = get_shape(inputs[2])[-2:]
+    return math.prod(lead) * queries * keys * (dim + value_dim)
+
+
 def count_macs(model, args):
     """MACs of one inference forward with mmengine and torch counters.
 
@@ -671,6 +682,9 @@ def _mmengine_macs(analyzer, macs_torch):
         warnings.simplefilter('ignore')
         # nn.MultiheadAttention's QK^T when it has a mask
         analyzer.set_op_handle('aten::baddbmm', _baddbmm_macs)
+        # nn.MultiheadAttention's fused path (need_weights=False)
+        analyzer.set_op_handle('aten::scaled_dot_product_attention',
+                               _sdpa_macs)
         analyzer.unsupported_ops_warnings(False)
         analyzer.uncalled_modules_warnings(False)
         analyzer.tracer_warnings('none')
