@@ -23,9 +23,9 @@ from torch.utils.data import Dataset
 from projects.MonoDGP.monodgp import (CheckpointReadError, MonoDGPRunner,
                                       UnsafeCheckpointError,
                                       load_checkpoint_file)
-from projects.MonoDGP.monodgp.checkpoint_loader import (from_weights_only,
-                                                        to_weights_only)
-from projects.MonoDGP.monodgp.runner import describe_checkpoint
+from projects.MonoDGP.monodgp.engine import (describe_checkpoint,
+                                             from_weights_only,
+                                             to_weights_only)
 
 DATA = osp.join(osp.dirname(osp.abspath(__file__)), 'data', 'checkpoints')
 LEGACY = osp.join(DATA, 'legacy_toy_epoch_1.pth')

@@ -21,15 +21,15 @@ from mmengine.model import BaseModel
 from torch.utils.data import Dataset
 
 from projects.MonoDGP.monodgp import CheckpointReadError, MonoDGPRunner
-from projects.MonoDGP.monodgp.hooks import (CheckpointMatchHook,
-                                            ForeignCheckpointError,
-                                            InterruptCheckpointHook,
-                                            MidEpochResumeHook,
-                                            NonFiniteLossError,
-                                            NonFiniteLossHook,
-                                            ResumableSampler,
-                                            check_checkpoint_matches,
-                                            worker_init_ignoring_sigint)
+from projects.MonoDGP.monodgp.datasets import ResumableSampler
+from projects.MonoDGP.monodgp.engine import (CheckpointMatchHook,
+                                             ForeignCheckpointError,
+                                             InterruptCheckpointHook,
+                                             MidEpochResumeHook,
+                                             NonFiniteLossError,
+                                             NonFiniteLossHook,
+                                             check_checkpoint_matches)
+from projects.MonoDGP.monodgp.engine.hooks import worker_init_ignoring_sigint
 
 NUM_SAMPLES, BATCH, EPOCHS = 12, 2, 2  # 6 iterations per epoch, 12 in all
 TOTAL = NUM_SAMPLES // BATCH * EPOCHS
@@ -294,6 +294,11 @@ def test_resumable_sampler_skips_once():
     sampler.resume_from(5)
     assert list(sampler) == full[5:]
     assert list(sampler) == full and len(sampler) == NUM_SAMPLES
+    calls = []
+    sampler.resume_from(2, on_start=lambda: calls.append(len(calls)))
+    assert calls == []  # called when the pass starts, not before
+    assert list(sampler) == full[2:] and calls == [0]
+    assert list(sampler) == full and calls == [0]
     assert isinstance(MidEpochResumeHook(), Hook)
 
 

@@ -7,22 +7,22 @@ Importing this package registers every component in mmdet3d's registries
 (mmdet3d's KITTI evaluation with a CPU rotated IoU where numba sees no CUDA
 device) do their part only where a config uses them.
 """
-from .checkpoint_loader import (CheckpointReadError, UnsafeCheckpointError,
-                                load_checkpoint_file)
 from .datasets import (Mixup3D, MonoDGPAffineResize, MonoDGPAlphaTarget,
                        MonoDGPCenterFilter, MonoDGPKittiDataset,
                        MonoDGPLabelFilter, MonoDGPLoadImageFromFile,
                        MonoDGPLoadLabelFields, MonoDGPPhotoMetricDistortion,
                        MonoDGPRandomFlip3D, MonoDGPRegionMask,
-                       MonoDGPWaymoDataset, PackMonoDGPInputs)
+                       MonoDGPWaymoDataset, PackMonoDGPInputs,
+                       ResumableSampler)
 from .depth_predictor import DepthPredictor
-from .engine import MonoDGPAdamW
+from .engine import (CheckpointMatchHook, CheckpointReadError,
+                     InterruptCheckpointHook, MidEpochResumeHook,
+                     MonoDGPAdamW, MonoDGPRunner, NonFiniteLossHook,
+                     UnsafeCheckpointError, load_checkpoint_file)
 from .evaluation import (MonoDGPKittiMetric, WaymoMonoMetric,
                          cpu_rotate_iou, install_cpu_rotate_iou)
 from .geometry_error_coder import GeometryErrorCoder
 from .group_hungarian_assigner import GroupHungarianAssigner
-from .hooks import (CheckpointMatchHook, InterruptCheckpointHook,
-                    MidEpochResumeHook, NonFiniteLossHook, ResumableSampler)
 from .layers import (BoxAwareDeformableAttention, DepthGuidedDecoder3D,
                      VisualDecoder2D)
 from .losses import (DepthMapFocalLoss, DimAwareL1Loss, HeadingBinLoss,
@@ -31,7 +31,6 @@ from .match_costs import BoxSidesL1Cost, Center3DL1Cost
 from .monodgp import MonoDGP
 from .monodgp_head import MonoDGPHead
 from .region_seg_head import RegionSegmentationHead
-from .runner import MonoDGPRunner
 
 __all__ = [
     'CheckpointReadError', 'UnsafeCheckpointError', 'load_checkpoint_file',

@@ -49,7 +49,7 @@ from typing import Any, Callable, Dict, Mapping, Optional, Tuple, Union
 
 import torch
 
-from .checkpoint_loader import load_checkpoint_file
+from .engine.checkpoint_loader import load_checkpoint_file
 from .errors import InputError
 
 __all__ = [

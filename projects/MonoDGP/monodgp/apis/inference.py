@@ -41,8 +41,8 @@ from mmengine.registry import DefaultScope, init_default_scope
 from mmengine.runner.checkpoint import _load_checkpoint_to_model
 from mmengine.utils import import_modules_from_strings
 
-from ..checkpoint_loader import load_checkpoint_file
-from ..checkpoint_match import check_checkpoint_matches
+from ..engine.checkpoint_loader import load_checkpoint_file
+from ..engine.checkpoint_match import check_checkpoint_matches
 from ..datasets.transforms.loading import ImageLoadError
 from ..evaluation import (MMDET3D_PROTOCOL, OFFICIAL_KITTI_LINE,
                           OFFICIAL_PROTOCOL, PROTOCOLS, format_kitti_lines,

@@ -1,7 +1,9 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""MonoDGP datasets and transforms (registered in mmdet3d's registries)."""
+"""MonoDGP datasets, samplers and transforms (registered in mmdet3d's
+registries)."""
 from .monodgp_kitti_dataset import MonoDGPKittiDataset
 from .monodgp_waymo_dataset import MonoDGPWaymoDataset
+from .samplers import ResumableSampler
 from .transforms import (ImageLoadError, Mixup3D, MonoDGPAffineResize,
                          MonoDGPAlphaTarget, MonoDGPCenterFilter,
                          MonoDGPLabelFilter, MonoDGPLoadImageFromFile,
@@ -15,5 +17,5 @@ __all__ = [
     'MonoDGPPhotoMetricDistortion',
     'MonoDGPRandomFlip3D', 'Mixup3D', 'MonoDGPAlphaTarget',
     'MonoDGPLabelFilter', 'MonoDGPAffineResize', 'MonoDGPRegionMask',
-    'MonoDGPCenterFilter', 'PackMonoDGPInputs'
+    'MonoDGPCenterFilter', 'PackMonoDGPInputs', 'ResumableSampler'
 ]

@@ -1,5 +1,21 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Training machinery of the plugin (registered in mmdet3d's registries)."""
+"""Training machinery of the plugin: the runner with weights-only
+checkpoints, checkpoint reading and checking, the hooks and the optimizer
+(registered in mmdet3d's registries)."""
+from .checkpoint_loader import (CheckpointReadError, UnsafeCheckpointError,
+                                from_weights_only, load_checkpoint_file,
+                                to_weights_only)
+from .checkpoint_match import ForeignCheckpointError, check_checkpoint_matches
+from .hooks import (CheckpointMatchHook, InterruptCheckpointHook,
+                    MidEpochResumeHook, NonFiniteLossError, NonFiniteLossHook)
 from .monodgp_adamw import MonoDGPAdamW
+from .runner import MonoDGPRunner, describe_checkpoint
 
-__all__ = ['MonoDGPAdamW']
+__all__ = [
+    'CheckpointReadError', 'UnsafeCheckpointError', 'from_weights_only',
+    'load_checkpoint_file', 'to_weights_only', 'ForeignCheckpointError',
+    'check_checkpoint_matches', 'CheckpointMatchHook',
+    'InterruptCheckpointHook', 'MidEpochResumeHook', 'NonFiniteLossError',
+    'NonFiniteLossHook', 'MonoDGPAdamW', 'MonoDGPRunner',
+    'describe_checkpoint'
+]

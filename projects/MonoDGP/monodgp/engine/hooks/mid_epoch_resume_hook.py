@@ -9,35 +9,33 @@ order shifts) and the global RNG restarts from the config seed.
 ``IterBasedTrainLoop`` does fast-forward its dataloader iterator, but the
 RNG is not restored either.
 
-:class:`ResumableSampler` is mmengine's ``DefaultSampler`` that can skip the
-first samples of its next pass; :class:`MidEpochResumeHook` saves the RNG
-states (python, numpy, torch, cuda) in every checkpoint and, after a
-mid-epoch resume, makes the sampler skip the consumed samples and restores
-the RNG right when the first resumed batch is drawn. With ``num_workers=0``
-the resumed run is then step-for-step the uninterrupted one; with workers
-the data order is still exact, worker-side augmentation randomness is not.
-Batch samplers that regroup indices (e.g. aspect-ratio grouping) are not
-covered: skipping samples is only equal to skipping batches with the
-default ``BatchSampler``.
+:class:`MidEpochResumeHook` saves the RNG states (python, numpy, torch,
+cuda) in every checkpoint and, after a mid-epoch resume, makes the train
+sampler (``ResumableSampler``, which can skip the first samples of its next
+pass) skip the consumed samples and restores the RNG right when the first
+resumed batch is drawn. With ``num_workers=0`` the resumed run is then
+step-for-step the uninterrupted one; with workers the data order is still
+exact, worker-side augmentation randomness is not. Batch samplers that
+regroup indices (e.g. aspect-ratio grouping) are not covered: skipping
+samples is only equal to skipping batches with the default
+``BatchSampler``.
 """
 import logging
 import random
-from typing import Iterator, Optional
+from functools import partial
+from typing import Optional
 
 import numpy as np
 import torch
-from mmdet3d.registry import DATA_SAMPLERS, HOOKS
-from mmengine.dataset import DefaultSampler
+from mmdet3d.registry import HOOKS
 from mmengine.hooks import Hook
 from mmengine.logging import print_log
 from mmengine.runner import EpochBasedTrainLoop
 
+from ...datasets.samplers import ResumableSampler
 from ..checkpoint_loader import from_weights_only
 
-__all__ = [
-    'ResumableSampler', 'MidEpochResumeHook', 'get_rng_state',
-    'set_rng_state'
-]
+__all__ = ['MidEpochResumeHook', 'get_rng_state', 'set_rng_state']
 
 RNG_KEY = 'rng_state'
 
@@ -62,40 +60,6 @@ def set_rng_state(state: dict) -> None:
     torch.set_rng_state(state['torch'])
     if 'cuda' in state and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state['cuda'])
-
-
-@DATA_SAMPLERS.register_module()
-class ResumableSampler(DefaultSampler):
-    """``DefaultSampler`` whose next pass can skip its first samples.
-
-    Same arguments and order as :class:`mmengine.dataset.DefaultSampler`.
-    ``len()`` stays the full epoch, so ``runner.max_iters`` is unchanged.
-    """
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self._skip = 0
-        self._rng_state: Optional[dict] = None
-
-    def resume_from(self, num_samples: int,
-                    rng_state: Optional[dict] = None) -> None:
-        """Skip ``num_samples`` (this rank's) in the next pass only.
-
-        Args:
-            num_samples (int): Samples of this rank already consumed.
-            rng_state (dict, optional): RNG states restored when the pass
-                starts, i.e. just before the first resumed sample is loaded.
-        """
-        self._skip = int(num_samples)
-        self._rng_state = rng_state
-
-    def __iter__(self) -> Iterator[int]:
-        indices = list(super().__iter__())
-        skip, self._skip = self._skip, 0
-        if self._rng_state is not None:
-            set_rng_state(self._rng_state)
-            self._rng_state = None
-        return iter(indices[skip:])
 
 
 @HOOKS.register_module()
@@ -156,7 +120,9 @@ class MidEpochResumeHook(Hook):
                 'from its first batch. Use ResumableSampler to continue.',
                 logger='current', level=logging.WARNING)
             return
-        sampler.resume_from(done * loader.batch_size, self._rng_state)
+        on_start = None if self._rng_state is None else partial(
+            set_rng_state, self._rng_state)
+        sampler.resume_from(done * loader.batch_size, on_start)
         print_log(f'Mid-epoch resume: skipping the {done} batches of epoch '
                   f'{runner.epoch + 1} trained before the checkpoint.',
                   logger='current', level=logging.INFO)

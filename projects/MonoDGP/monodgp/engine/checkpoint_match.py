@@ -6,27 +6,19 @@ another model only yields a "missing keys" warning and training starts from
 the initial weights. :func:`check_checkpoint_matches` counts the tensors of
 a checkpoint that fit the model (same name after the ``module.`` prefix is
 stripped, same shape) and raises :class:`ForeignCheckpointError`, naming the
-file and the counts, when too few do; :class:`CheckpointMatchHook` runs it
-in ``after_load_checkpoint``, which mmengine calls before it copies the
-weights, for both ``load_from`` and ``resume``.
+file and the counts, when too few do (``CheckpointMatchHook`` runs it on
+every checkpoint a run loads).
 """
 import logging
-import os.path as osp
 from collections.abc import Mapping
-from typing import Any, Optional
+from typing import Any
 
 import torch
-from mmdet3d.registry import HOOKS
-from mmengine.hooks import Hook
 from mmengine.logging import print_log
-from mmengine.model import is_model_wrapper
 
-from .errors import InputError
+from ..errors import InputError
 
-__all__ = [
-    'ForeignCheckpointError', 'check_checkpoint_matches',
-    'CheckpointMatchHook'
-]
+__all__ = ['ForeignCheckpointError', 'check_checkpoint_matches']
 
 
 class ForeignCheckpointError(InputError, RuntimeError):
@@ -87,34 +79,3 @@ def check_checkpoint_matches(model: torch.nn.Module,
         print_log(f'{filename}: {counts}; the others keep their initial '
                   'values.', logger='current', level=logging.WARNING)
     return len(matched)
-
-
-@HOOKS.register_module()
-class CheckpointMatchHook(Hook):
-    """Run :func:`check_checkpoint_matches` on every loaded checkpoint.
-
-    Args:
-        min_ratio (float): See :func:`check_checkpoint_matches`.
-    """
-
-    priority = 'VERY_HIGH'
-
-    def __init__(self, min_ratio: float = 0.5) -> None:
-        self.min_ratio = min_ratio
-
-    def after_load_checkpoint(self, runner, checkpoint: Any) -> None:
-        """Check the checkpoint before mmengine copies its weights."""
-        model = runner.model.module if is_model_wrapper(
-            runner.model) else runner.model
-        check_checkpoint_matches(model, checkpoint, self._filename(runner),
-                                 self.min_ratio)
-
-    @staticmethod
-    def _filename(runner) -> str:
-        name: Optional[str] = runner._load_from
-        if name is None:
-            last = osp.join(runner.work_dir, 'last_checkpoint')
-            if osp.isfile(last):
-                with open(last) as f:
-                    name = f.read().strip()
-        return name or '<checkpoint>'

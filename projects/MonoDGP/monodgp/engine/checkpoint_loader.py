@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from mmengine.logging import HistoryBuffer
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = [
     'CheckpointReadError', 'UnsafeCheckpointError', 'CHECKPOINT_GLOBALS',

@@ -1,0 +1,5 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Data samplers of MonoDGP (registered in mmdet3d's registries)."""
+from .resumable_sampler import ResumableSampler
+
+__all__ = ['ResumableSampler']
