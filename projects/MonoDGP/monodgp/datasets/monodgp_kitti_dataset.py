@@ -4,7 +4,6 @@
 Modified from mmdet3d 1.4.0 ``mmdet3d/datasets/kitti_dataset.py`` and
 ``det3d_dataset.py``.
 """
-import copy
 from typing import Optional
 
 import numpy as np
@@ -12,12 +11,12 @@ from mmdet3d.datasets import Det3DDataset, KittiDataset
 from mmdet3d.registry import DATASETS
 from mmdet3d.structures import Box3DMode, CameraInstance3DBoxes
 
+from .mix_dataset_mixin import MixDatasetMixin
 from .transforms.center_projection import (CAMERA_Z, CENTER_PROJECTION_KEY,
                                            check_center_projection,
                                            project_centers)
-from .transforms.loading import named_image_error
 
-__all__ = ['MonoDGPKittiDataset', 'MixDatasetMixin']
+__all__ = ['MonoDGPKittiDataset']
 
 #: label_2 row field -> (ann_info key, dtype, per-instance shape).
 LABEL_ROW_FIELDS = (
@@ -36,55 +35,6 @@ LABEL_FIELDS = (('bbox_label', 'gt_bboxes_labels'), ('bbox_label_3d',
 DEFAULT_CAM = 'CAM2'
 #: Label rows the official code reads per frame (its 50 target slots).
 MAX_LABEL_ROWS = 50
-
-
-class MixDatasetMixin:
-    """``prepare_data`` that hands the dataset to :class:`Mixup3D`.
-
-    Mixed into MonoDGP's KITTI and Waymo datasets (before the mmdet3d base
-    class, whose ``prepare_data`` it calls in test mode).
-    """
-
-    def prepare_data(self, index: int) -> Optional[dict]:
-        """Run the pipeline on sample ``index``.
-
-        As ``Det3DDataset.prepare_data``, plus ``results['dataset'] = self``
-        in training; in test mode a sample whose image is missing or cannot
-        be decoded raises :class:`ImageLoadError` naming it.
-
-        Args:
-            index (int): Dataset position.
-
-        Returns:
-            dict | None: The packed sample, or None (training with
-            ``filter_empty_gt``) when it has no objects before or after the
-            pipeline.
-        """
-        if self.test_mode:
-            try:
-                return super().prepare_data(index)
-            except Exception as err:
-                named = named_image_error(self.get_data_info(index), err)
-                if named is err:
-                    raise
-                raise named from err
-        ori_input_dict = self.get_data_info(index)
-        input_dict = copy.deepcopy(ori_input_dict)
-        input_dict['box_type_3d'] = self.box_type_3d
-        input_dict['box_mode_3d'] = self.box_mode_3d
-        if self.filter_empty_gt and len(
-                input_dict['ann_info']['gt_labels_3d']) == 0:
-            return None
-        input_dict['dataset'] = self
-        example = self.pipeline(input_dict)
-        if self.filter_empty_gt and (example is None or len(
-                example['data_samples'].gt_instances_3d.labels_3d) == 0):
-            return None
-        if getattr(self, 'show_ins_var', False) and example is not None:
-            self._show_ins_var(
-                ori_input_dict['ann_info']['gt_labels_3d'],
-                example['data_samples'].gt_instances_3d.labels_3d)
-        return example
 
 
 @DATASETS.register_module()

@@ -21,7 +21,7 @@ import numpy as np
 from mmdet3d.datasets import WaymoDataset
 from mmdet3d.registry import DATASETS
 
-from .monodgp_kitti_dataset import MixDatasetMixin
+from .mix_dataset_mixin import MixDatasetMixin
 
 __all__ = [
     'MonoDGPWaymoDataset', 'WAYMO_LEVEL_1', 'WAYMO_LEVEL_2',
