@@ -10,8 +10,8 @@ from mmdet3d.registry import MODELS, TASK_UTILS
 from mmengine.structures import InstanceData
 
 import projects.MonoDGP.monodgp  # noqa: F401
-from projects.MonoDGP.monodgp.depth_predictor import (lid_bin_indices,
-                                                      lid_bin_values)
+from projects.MonoDGP.monodgp.depth_bins import (lid_bin_indices,
+                                                 lid_bin_values)
 from projects.MonoDGP.monodgp.layers import (box6d_to_sampling_box,
                                              group_self_attn_mask,
                                              refine_reference)

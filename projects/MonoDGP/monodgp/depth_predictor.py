@@ -17,47 +17,10 @@ from mmdet3d.registry import MODELS
 from mmengine.model import BaseModule
 from torch import Tensor
 
+from .depth_bins import lid_bin_values
 from .precision import float32
 
-__all__ = ['DepthPredictor', 'lid_bin_values', 'lid_bin_indices']
-
-
-def lid_bin_values(num_bins: int, depth_min: float,
-                   depth_max: float) -> Tensor:
-    """Centres of linear-increasing depth bins plus the out-of-range bin.
-
-    Args:
-        num_bins (int): Number of LID bins.
-        depth_min (float): Smallest depth.
-        depth_max (float): Largest depth; also the value of the extra bin.
-
-    Returns:
-        Tensor: Has shape (num_bins + 1, ).
-    """
-    bin_size = 2 * (depth_max - depth_min) / (num_bins * (1 + num_bins))
-    index = torch.linspace(0, num_bins - 1, num_bins)
-    values = (index + 0.5).pow(2) * bin_size / 2 - bin_size / 8 + depth_min
-    return torch.cat([values, values.new_tensor([depth_max])])
-
-
-def lid_bin_indices(depth: Tensor, num_bins: int, depth_min: float,
-                    depth_max: float) -> Tensor:
-    """LID bin index of each depth; out of range (and 0 = no object) gives
-    ``num_bins``.
-
-    Args:
-        depth (Tensor): Depths of any shape.
-        num_bins (int): Number of LID bins.
-        depth_min (float): Smallest depth.
-        depth_max (float): Largest depth.
-
-    Returns:
-        Tensor: int64 indices of the same shape, in [0, num_bins].
-    """
-    bin_size = 2 * (depth_max - depth_min) / (num_bins * (1 + num_bins))
-    index = -0.5 + 0.5 * torch.sqrt(1 + 8 * (depth - depth_min) / bin_size)
-    invalid = (index < 0) | (index > num_bins) | ~torch.isfinite(index)
-    return index.masked_fill(invalid, num_bins).long()
+__all__ = ['DepthPredictor']
 
 
 @MODELS.register_module()

@@ -6,7 +6,7 @@ import torch
 from mmdet3d.registry import MODELS
 from torch import Tensor, nn
 
-from ..depth_predictor import lid_bin_indices
+from ..depth_bins import lid_bin_indices
 
 __all__ = ['DepthMapFocalLoss']
 
