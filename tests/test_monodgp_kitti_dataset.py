@@ -6,7 +6,7 @@ converter lays it out, spec ``mmdet3d_host_facts.md`` §2.6) with three
 frames: objects whose label_2 boxes differ from their ``cam_instances``
 boxes plus a Van and a DontCare row, a frame without rows and a frame with
 only DontCare. The end-to-end test renders the synthetic demo data with
-``converters/synthetic_kitti.py`` and converts it with
+``demo_data/synthetic_kitti.py`` and converts it with
 ``converters/kitti_mono.py`` (skipped if those are not importable).
 """
 import os
@@ -317,8 +317,7 @@ def test_missing_image_in_dataset_names_the_file(fixture_root):
 def _converter():
     try:
         from projects.MonoDGP.monodgp.converters import kitti_mono
-        from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
-            create_synthetic_kitti
+        from projects.MonoDGP.monodgp.demo_data import create_synthetic_kitti
     except ImportError as err:  # pragma: no cover - other engineers' code
         pytest.skip(f'demo data tools not importable: {err}')
     for name in ('create_kitti_infos', 'create_kitti_mono_infos'):

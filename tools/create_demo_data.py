@@ -11,50 +11,19 @@ renders ``--num-train`` + ``--num-val`` labelled frames into
 folder to mmdet3d info files with the MonoDGP KITTI converter.
 """
 import argparse
-import importlib.util
 import multiprocessing
 import sys
 import time
 from pathlib import Path
-from types import ModuleType
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
-SYNTHETIC_MODULE = 'projects.MonoDGP.monodgp.converters.synthetic_kitti'
-SYNTHETIC_PATH = (REPO_ROOT / 'projects' / 'MonoDGP' / 'monodgp' /
-                  'converters' / 'synthetic_kitti.py')
+from projects.MonoDGP.monodgp.demo_data import synthetic_kitti  # noqa: E402
+
 MAX_DEFAULT_WORKERS = 8
 EXIT_CONVERTER_MISSING = 2
-
-
-def load_synthetic_kitti() -> ModuleType:
-    """Imports ``synthetic_kitti`` under its dotted name from its file.
-
-    A plain ``import projects.MonoDGP.monodgp.converters.synthetic_kitti``
-    would first execute the ``monodgp`` and ``converters`` package
-    ``__init__`` files (torch, mmdet3d, the info converter). Loading the
-    file directly keeps rendering dependent on numpy and OpenCV only.
-
-    Returns:
-        ModuleType: The generator module (cached in ``sys.modules``).
-    """
-    if SYNTHETIC_MODULE in sys.modules:
-        return sys.modules[SYNTHETIC_MODULE]
-    spec = importlib.util.spec_from_file_location(SYNTHETIC_MODULE,
-                                                  SYNTHETIC_PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[SYNTHETIC_MODULE] = module
-    try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        del sys.modules[SYNTHETIC_MODULE]
-        raise
-    return module
-
-
-synthetic_kitti = load_synthetic_kitti()
 
 
 def default_workers() -> int:

@@ -55,8 +55,7 @@ def ensure_demo_data(data_root: str) -> None:
         return
     from projects.MonoDGP.monodgp.converters.kitti_mono import \
         create_kitti_mono_infos
-    from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
-        create_synthetic_kitti
+    from projects.MonoDGP.monodgp.demo_data import create_synthetic_kitti
     print(f'[demo] creating the demo data in {data_root}')
     create_synthetic_kitti(data_root, workers=2)
     create_kitti_mono_infos(data_root, data_root, workers=2)

@@ -39,8 +39,7 @@ from mmengine.structures import InstanceData
 from model_utils import REPO, load_tool
 from projects.MonoDGP.monodgp.converters.kitti_mono import \
     create_kitti_mono_infos
-from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
-    create_synthetic_kitti
+from projects.MonoDGP.monodgp.demo_data import create_synthetic_kitti
 from projects.MonoDGP.monodgp.evaluation import MonoDGPKittiMetric
 
 #: The plugin's class order (labels) and the official one (class ids).
