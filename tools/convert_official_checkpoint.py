@@ -39,7 +39,7 @@ def parse_args(argv=None):
         '--config',
         default=None,
         help='plugin config whose model gives the target keys (default: '
-        'projects/MonoDGP/configs/_base_/monodgp_r50.py)')
+        'the official architecture, OFFICIAL_MODEL of the converter)')
     parser.add_argument(
         '--trust-checkpoint', action='store_true',
         help='read IN with the full pickle (runs its code): only for files '
@@ -69,8 +69,7 @@ def main(argv=None):
     """
     args = parse_args(argv)
     converter = load_converter()
-    config = args.config or converter.DEFAULT_CONFIG
-    meta = converter.convert_checkpoint(args.src, args.dst, config,
+    meta = converter.convert_checkpoint(args.src, args.dst, args.config,
                                         args.trust_checkpoint)
     print(f'wrote {args.dst} (official epoch {meta["official_epoch"]}, '
           f'{len(meta["dropped_official_keys"])} dead or duplicate official '
