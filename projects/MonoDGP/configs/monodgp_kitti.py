@@ -7,6 +7,8 @@ _base_ = [
     './_base_/schedules/monodgp-250e.py',
     './_base_/default_runtime.py',
 ]
+custom_imports = dict(
+    imports=['projects.MonoDGP.monodgp'], allow_failed_imports=False)
 
 default_hooks = dict(
     checkpoint=dict(save_best='Kitti metric/pred_instances_3d/KITTI/'

@@ -14,6 +14,8 @@ _base_ = [
     './_base_/schedules/monodgp-250e.py',
     './_base_/default_runtime.py',
 ]
+custom_imports = dict(
+    imports=['projects.MonoDGP.monodgp'], allow_failed_imports=False)
 
 auto_scale_lr = dict(enable=True)
 default_hooks = dict(

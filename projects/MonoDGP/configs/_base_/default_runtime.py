@@ -1,7 +1,5 @@
 # mmdet3d's runtime plus MonoDGP's checkpointing and fault hooks.
 _base_ = ['mmdet3d::_base_/default_runtime.py']
-custom_imports = dict(
-    imports=['projects.MonoDGP.monodgp'], allow_failed_imports=False)
 # checkpoints are read and written weights-only (no pickled code runs);
 # trust_checkpoint = True reads a trusted file with the full pickle
 runner_type = 'mmdet3d.MonoDGPRunner'

@@ -1,9 +1,13 @@
 # MonoDGP model (official settings: configs/monodgp.yaml of the official
-# repository); data, schedule and runtime live in ../monodgp_kitti.py.
+# repository); the data, schedule and runtime are the other files of _base_/,
+# which ../monodgp_kitti.py and ../monodgp_waymo.py put together.
 embed_dims = 256
 num_levels = 4
 num_layers = 3  # encoder and both decoders
 num_classes = 3
+# LID depth bins of the depth predictor and of its depth-map loss
+depth_bins = dict(num_bins=80, depth_min=1e-3, depth_max=60.0)
+num_heading_bins = 12  # heading bins of the box coder and of its loss
 ffn_cfg = dict(embed_dims=embed_dims, feedforward_channels=256, ffn_drop=0.1)
 
 model = dict(
@@ -45,9 +49,7 @@ model = dict(
     depth_predictor=dict(
         type='DepthPredictor',
         embed_dims=embed_dims,
-        num_bins=80,
-        depth_min=1e-3,
-        depth_max=60.0,
+        **depth_bins,
         encoder=dict(
             num_layers=1,
             layer_cfg=dict(
@@ -89,7 +91,8 @@ model = dict(
         embed_dims=embed_dims,
         num_layers=num_layers,
         bbox_coder=dict(type='GeometryErrorCoder',
-                        depth_mode='geometry_error', num_heading_bins=12,
+                        depth_mode='geometry_error',
+                        num_heading_bins=num_heading_bins,
                         min_box_height=1.0),
         loss_cls=dict(type='mmdet.FocalLoss', use_sigmoid=True, gamma=2.0,
                       alpha=0.25, loss_weight=2.0),
@@ -97,12 +100,11 @@ model = dict(
         loss_iou=dict(type='mmdet.GIoULoss', loss_weight=2.0),
         loss_center=dict(type='mmdet.L1Loss', loss_weight=10.0),
         loss_dim=dict(type='DimAwareL1Loss', loss_weight=1.0),
-        loss_heading=dict(type='HeadingBinLoss', num_bins=12,
+        loss_heading=dict(type='HeadingBinLoss', num_bins=num_heading_bins,
                           loss_weight=1.0),
         loss_depth=dict(type='LaplacianDepthLoss', loss_weight=1.0),
-        loss_depth_map=dict(type='DepthMapFocalLoss', num_bins=80,
-                            depth_min=1e-3, depth_max=60.0, fg_weight=13.0,
-                            loss_weight=1.0),
+        loss_depth_map=dict(type='DepthMapFocalLoss', **depth_bins,
+                            fg_weight=13.0, loss_weight=1.0),
         loss_region=dict(type='RegionDiceLoss', loss_weight=1.0)),
     train_cfg=dict(
         assigner=dict(

@@ -2,16 +2,11 @@
 # KITTI monocular 3D detection data for MonoDGP, after the official
 # configs/monodgp.yaml (https://github.com/PuFanqi23/MonoDGP) and mmdet3d's
 # configs/_base_/datasets/kitti-mono3d.py. The components are registered by
-# the plugin: the model config sets
+# the plugin: the top-level configs (../../monodgp_kitti.py) set
 # custom_imports = dict(imports=['projects.MonoDGP.monodgp']).
 #
-# For the model config owner: the images stay BGR uint8 up to the model;
-# the official RGB / 255 then ImageNet mean / std is
-#   data_preprocessor=dict(
-#       type='Det3DDataPreprocessor',
-#       mean=[123.675, 116.28, 103.53],
-#       std=[58.395, 57.12, 57.375],
-#       bgr_to_rgb=True)
+# The images stay BGR uint8 up to the model, whose data_preprocessor
+# (../monodgp_r50.py) makes the official RGB / 255 then ImageNet mean / std.
 dataset_type = 'MonoDGPKittiDataset'
 data_root = 'data/kitti/'
 class_names = ['Pedestrian', 'Cyclist', 'Car']  # 3 logits, as official
