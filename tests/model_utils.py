@@ -8,6 +8,7 @@ import os
 import os.path as osp
 import shutil
 
+import numpy as np
 import torch
 from mmdet3d.registry import DATASETS
 from mmdet3d.structures import CameraInstance3DBoxes, Det3DDataSample
@@ -116,14 +117,20 @@ def model_cfg(path='projects/MonoDGP/configs/_base_/monodgp_r50.py'):
 
 
 def make_sample(num_gts, input_shape=(128, 256), seed=0):
-    """A Det3DDataSample with the MonoDGP training fields."""
+    """A Det3DDataSample with the MonoDGP training fields (``trans_mat``:
+    the test-time affine of the original image to ``input_shape``)."""
+    from projects.MonoDGP.monodgp.datasets.transforms.affine_resize import \
+        affine_matrix
     gen = torch.Generator().manual_seed(seed)
     h, w = input_shape
+    trans_mat = affine_matrix(
+        np.array([ORI_SHAPE[1] / 2, ORI_SHAPE[0] / 2]), ORI_SHAPE[1], (w, h))
     sample = Det3DDataSample()
     sample.set_metainfo(
         dict(
             cam2img=P2,
             ori_shape=ORI_SHAPE,
+            trans_mat=trans_mat.astype(np.float32),
             img_shape=input_shape,
             batch_input_shape=input_shape,
             pad_shape=input_shape,

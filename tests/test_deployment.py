@@ -61,10 +61,19 @@ def exported(tmp_path_factory):
 # ------------------------------------------------------ decoding, export
 def test_numpy_decode_equals_the_head():
     """``decode_detections`` gives ``MonoDGPHead.predict_by_feat``'s
-    detections for the same raw outputs (both mappings)."""
+    detections for the same raw outputs (both mappings; the packed
+    trans_mat of a random crop, shifted and scaled)."""
+    from projects.MonoDGP.monodgp.datasets.transforms.affine_resize import \
+        MonoDGPAffineResize
     set_scope()
     gen = torch.Generator().manual_seed(0)
-    for mapping in ('image_size', 'inverse_affine'):
+    np.random.seed(1)
+    resized = MonoDGPAffineResize(input_size=INPUT_SHAPE[::-1],
+                                  random_crop=1.0)(
+        dict(img=np.zeros((375, 1242, 3), np.uint8),
+             cam2img=np.eye(4).tolist()))
+    assert resized['trans_mat'][0, 2] != 0
+    for mapping in ('image_size', 'trans_mat'):
         cfg = model_cfg().bbox_head
         cfg.bbox_coder.original_mapping = mapping
         head = MODELS.build(
@@ -78,11 +87,10 @@ def test_numpy_decode_equals_the_head():
             depth=torch.rand(1, 1, nq, 2, generator=gen) * 40)
         cam2img = np.array(example_inputs(INPUT_SHAPE)['cam2img'][0])
         meta = dict(cam2img=cam2img.tolist(), ori_shape=(375, 1242),
-                    img_shape=INPUT_SHAPE)
+                    img_shape=INPUT_SHAPE, trans_mat=resized['trans_mat'])
         res_3d, res_2d = (r[0] for r in head.predict_by_feat(outs, [meta]))
         dets = decode_detections(
-            {k: v[0, 0].numpy() for k, v in outs.items()}, cam2img,
-            meta['ori_shape'], INPUT_SHAPE,
+            {k: v[0, 0].numpy() for k, v in outs.items()}, cam2img, meta,
             DecodeSettings(score_thr=0.8,
                            original_mapping=mapping))
         assert 0 < len(dets['labels']) < 50
@@ -146,7 +154,7 @@ def test_runtime_equals_torch(exported, backend):
                                atol=LOGIT_BOX_ATOL, err_msg='log sigma')
 
 
-def _infer(exported, out, *args):
+def _infer(exported, out, *args, options=()):
     tool = load_tool('infer')
     result = {}
 
@@ -155,7 +163,7 @@ def _infer(exported, out, *args):
 
     status = cli.run_tool(main, [
         IMAGE, '--calib', CALIB, '--config', CONFIG, '--out-dir', str(out),
-        '--score-thr', '0', *args, '--cfg-options', *OPTIONS
+        '--score-thr', '0', *args, '--cfg-options', *OPTIONS, *options
     ])
     assert status == 0
     return result
@@ -165,10 +173,26 @@ def _infer(exported, out, *args):
 def test_infer_tool_backend_equals_torch(exported, backend, tmp_path):
     """``tools/infer.py --backend`` on the real KITTI frame: the same
     detections, in the same order, as the torch model."""
+    _check_backend_equals_torch(exported, backend, tmp_path)
+
+
+@pytest.mark.skipif(not backend_available('onnxruntime'),
+                    reason='onnxruntime is not installed')
+def test_infer_tool_backend_decodes_through_trans_mat(exported, tmp_path):
+    """With ``original_mapping='trans_mat'`` the same graph (the mapping is
+    outside it) gives the torch model's detections: the runtime's
+    geometric-depth scale and box decoding come from the packed
+    ``trans_mat`` as the torch head's."""
+    _check_backend_equals_torch(
+        exported, 'onnxruntime', tmp_path,
+        options=['model.bbox_head.bbox_coder.original_mapping=trans_mat'])
+
+
+def _check_backend_equals_torch(exported, backend, tmp_path, options=()):
     ref = _infer(exported, tmp_path / 'torch', '--checkpoint',
-                 exported['ckpt'])
+                 exported['ckpt'], options=options)
     got = _infer(exported, tmp_path / backend, '--checkpoint',
-                 exported['onnx'], '--backend', backend)
+                 exported['onnx'], '--backend', backend, options=options)
     ref_3d, got_3d = (r['sample'].pred_instances_3d for r in (ref, got))
     assert len(got_3d) == len(ref_3d) == 50  # threshold 0: the top-k
     torch.testing.assert_close(got_3d.labels_3d, ref_3d.labels_3d)

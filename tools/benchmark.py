@@ -555,15 +555,17 @@ def _runtime_runner(model, backend, args, cfg, inputs, workdir):
     session = open_session(backend, path, args.threads)
     cam2img = np.repeat(camera(shape)[None].astype(np.float32), args.batch,
                         0)
+    # the input is the original image (identity transform)
+    meta = dict(ori_shape=shape, img_shape=shape, trans_mat=np.eye(3))
     feeds = dict(img=inputs['imgs'].cpu().numpy(), cam2img=cam2img,
-                 ori_shape=np.array([shape] * args.batch, np.float32))
+                 original_height=np.full(args.batch, shape[0], np.float32))
     settings = DecodeSettings.from_model_cfg(cfg.model)
 
     def run():
         outs = session.run(feeds)
         return [
             decode_detections({k: v[i] for k, v in outs.items()},
-                              cam2img[i], shape, shape, settings)
+                              cam2img[i], meta, settings)
             for i in range(args.batch)
         ]
 

@@ -94,8 +94,9 @@ def backend_differences(model, backend, inputs, samples):
         cam2img=torch.tensor(
             np.array([original_cam2img(s.metainfo) for s in samples]),
             dtype=torch.float32),
-        ori_shape=torch.tensor([s.metainfo['ori_shape'][:2]
-                                for s in samples], dtype=torch.float32))
+        original_height=torch.tensor(
+            [model.bbox_head.bbox_coder.original_height(s.metainfo)
+             for s in samples], dtype=torch.float32))
     ref = torch_outputs(model, graph_inputs, shape)
     with tempfile.TemporaryDirectory() as tmp:
         path = export_onnx(model, osp.join(tmp, 'model.onnx'), shape)

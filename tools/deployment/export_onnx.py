@@ -7,8 +7,10 @@
 
 The graph takes ``img`` (1, 3, H, W) (the normalised network input, as the
 config's data preprocessor makes it), ``cam2img`` (1, 4, 4) (the original
-image's intrinsics) and ``ori_shape`` (1, 2) (the original image's h, w),
-and gives the raw outputs of the last 3D decoder layer: ``cls_scores``
+image's intrinsics) and ``original_height`` (1, ) (original pixels per
+normalised input height, ``GeometryErrorCoder.original_height``: from the
+packed ``trans_mat``, or the image height in the official mapping), and
+gives the raw outputs of the last 3D decoder layer: ``cls_scores``
 (class logits), ``box6d``, ``size_3d``, ``heading`` and ``depth`` (depth in
 metres, log sigma). Deformable attention is exported through ONNX's
 ``GridSample`` (opset >= 16). The top-k and box decoding are the numpy

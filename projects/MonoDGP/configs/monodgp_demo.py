@@ -102,10 +102,10 @@ model = dict(
     bbox_head=dict(
         embed_dims=embed_dims,
         num_layers=num_layers,
-        # official: 'image_size', exact only for the official input aspect;
-        # at 384x128 it would shrink 2D heights by 9 % and add 10 % to the
-        # geometric depth (see GeometryErrorCoder)
-        bbox_coder=dict(original_mapping='inverse_affine')),
+        # official: 'image_size' (monodgp_r50.py), exact only for the
+        # official input aspect; at 384x128 it would shrink 2D heights by
+        # 9 % and add 10 % to the geometric depth (see GeometryErrorCoder)
+        bbox_coder=dict(original_mapping='trans_mat')),
 )
 
 train_dataloader = dict(

@@ -23,13 +23,20 @@ Tensor layouts used throughout the plugin:
 import math
 from typing import Dict, Optional, Tuple
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from mmdet.models.task_modules import BaseBBoxCoder
 from mmdet3d.registry import TASK_UTILS
 from torch import Tensor
 
-__all__ = ['GeometryErrorCoder', 'BOX6D_FIELDS']
+from .errors import InputError
+
+__all__ = [
+    'GeometryErrorCoder', 'BOX6D_FIELDS', 'ORIGINAL_MAPPINGS',
+    'DEFAULT_ORIGINAL_MAPPING', 'MissingTransMatError', 'original_affine',
+    'original_height'
+]
 
 #: Names of the 6-D box coordinates, in order.
 BOX6D_FIELDS = ('cx3d', 'cy3d', 'l', 'r', 't', 'b')
@@ -37,6 +44,78 @@ BOX6D_FIELDS = ('cx3d', 'cy3d', 'l', 'r', 't', 'b')
 DIRECT_DEPTH_EPS = 1e-6
 #: Smallest decoded box size (metres).
 MIN_BOX_SIZE = 0.0
+
+
+#: How normalised input coordinates map to original pixels: the inverse of
+#: the packed ``trans_mat`` (the default), or the official
+#: times-the-image-size.
+ORIGINAL_MAPPINGS = ('trans_mat', 'image_size')
+DEFAULT_ORIGINAL_MAPPING = 'trans_mat'
+
+
+class MissingTransMatError(InputError, ValueError):
+    """A sample without the ``trans_mat`` its decoding needs."""
+
+
+def original_affine(img_meta: dict,
+                    mapping: str = DEFAULT_ORIGINAL_MAPPING) -> np.ndarray:
+    """The map from normalised input (u, v, 1) to original pixels.
+
+    Args:
+        img_meta (dict): An image's metainfo: ``ori_shape``, and for
+            ``'trans_mat'`` the network input ``img_shape`` (h, w) and
+            ``trans_mat`` (3x3, original -> input pixels, as
+            :class:`MonoDGPAffineResize` packs it).
+        mapping (str): ``'trans_mat'``: the inverse of ``trans_mat`` (after
+            ``(u, v)`` times the input (w, h)); ``'image_size'`` (official):
+            ``(u * W, v * H)`` of the original image size.
+
+    Returns:
+        np.ndarray: float64 (2, 3); ``original = A[:, :2] @ (u, v) + A[:,
+        2]``.
+
+    Raises:
+        MissingTransMatError: If ``'trans_mat'`` and the sample has none.
+    """
+    if mapping not in ORIGINAL_MAPPINGS:
+        raise ValueError(f'original_mapping must be one of '
+                         f'{ORIGINAL_MAPPINGS}, got {mapping!r}')
+    if mapping == 'image_size':
+        ori_h, ori_w = img_meta['ori_shape'][:2]
+        return np.array([[ori_w, 0., 0.], [0., ori_h, 0.]], np.float64)
+    if img_meta.get('trans_mat') is None:
+        raise MissingTransMatError(
+            "original_mapping='trans_mat' needs the sample's 'trans_mat' "
+            '(original -> input pixels, as MonoDGPAffineResize writes it) '
+            "in its metainfo; it has none (or set original_mapping="
+            "'image_size')")
+    input_h, input_w = img_meta['img_shape'][:2]
+    inverse = np.linalg.inv(np.asarray(img_meta['trans_mat'], np.float64))
+    return (inverse @ np.diag([float(input_w), float(input_h), 1.]))[:2]
+
+
+def original_height(img_meta: dict,
+                    mapping: str = DEFAULT_ORIGINAL_MAPPING) -> float:
+    """Original pixels per normalised input height, the 2D-height scale of
+    the geometric depth ``f * H / h``.
+
+    With ``'trans_mat'`` it is the vertical scale of
+    :func:`original_affine` divided by the sample's ``crop_scale`` (1 when
+    absent): a random crop's zoom is part of the depth targets (``z *
+    crop_scale``, see :class:`MonoDGPAffineResize`), so the height is taken
+    in the unzoomed frame. ``'image_size'``: the original height (official).
+
+    Args:
+        img_meta (dict): As :func:`original_affine`.
+        mapping (str): As :func:`original_affine`.
+
+    Returns:
+        float: The scale.
+    """
+    if mapping == 'image_size':  # official
+        return float(img_meta['ori_shape'][0])
+    return float(original_affine(img_meta, mapping)[1, 1] /
+                 img_meta.get('crop_scale', 1.0))
 
 
 def wrap_angle(angle: Tensor) -> Tensor:
@@ -51,8 +130,10 @@ class GeometryErrorCoder(BaseBBoxCoder):
 
     Depth modes (Table 3 of the paper; ``h`` is the 2D box height in
     original-image pixels, ``(t + b) * H_orig`` clamped to at least
-    ``min_box_height``, ``H`` the predicted 3D height, ``f`` the original
-    focal length, ``o`` the depth parameter of the head):
+    ``min_box_height`` with ``H_orig`` the original pixels per normalised
+    input height (:func:`original_height`), ``H`` the predicted 3D height,
+    ``f`` the original focal length, ``o`` the depth parameter of the
+    head):
 
     - ``'geometry_error'`` (MonoDGP, default): ``f * H / h + o``.
     - ``'geometry'``: ``f * H / h`` (GD with h_bbox, no error term).
@@ -69,20 +150,21 @@ class GeometryErrorCoder(BaseBBoxCoder):
       (MonoDETR's weighted fusion).
 
     Normalised input coordinates are mapped to original pixels in one of
-    two ways (``original_mapping``):
+    two ways (``original_mapping``, see :func:`original_affine`):
 
+    - ``'trans_mat'`` (default): through the inverse of the sample's packed
+      ``trans_mat`` (original -> input pixels, written by
+      :class:`MonoDGPAffineResize`), as mmdet3d's ``SMOKECoder`` inverts
+      it: exact for any resize or crop the pipeline records in it.
     - ``'image_size'`` (official): times the original image size. Exact
       only when the input has the image's aspect ratio (1280x384 vs
-      1242x375 on KITTI: 0.6 % off vertically).
-    - ``'inverse_affine'``: the inverse of the test-time affine of
-      :class:`MonoDGPAffineResize` (uniform scale ``input_w / W``, centres
-      aligned), exact for any input size. With a 384x128 input on KITTI
-      the official mapping makes 2D heights 9 % too small and the
-      geometric depth 10 % too large, an error ``Z_err`` has to learn.
+      1242x375 on KITTI: 0.6 % off vertically); with a 384x128 input on
+      KITTI it makes 2D heights 9 % too small and the geometric depth 10 %
+      too large, an error ``Z_err`` has to learn.
 
     Args:
         depth_mode (str): One of the modes above.
-        original_mapping (str): 'image_size' or 'inverse_affine'.
+        original_mapping (str): 'trans_mat' or 'image_size'.
         num_heading_bins (int): Bins of the observation angle.
         min_box_height (float): Clamp of the 2D height in pixels (1 in the
             official code), which keeps the depth finite.
@@ -91,11 +173,11 @@ class GeometryErrorCoder(BaseBBoxCoder):
     DEPTH_MODES = ('geometry_error', 'geometry', 'geometry_center',
                    'height3d_error', 'height2d_error', 'direct', 'depth_map',
                    'fusion')
-    ORIGINAL_MAPPINGS = ('image_size', 'inverse_affine')
+    ORIGINAL_MAPPINGS = ORIGINAL_MAPPINGS
 
     def __init__(self,
                  depth_mode: str = 'geometry_error',
-                 original_mapping: str = 'image_size',
+                 original_mapping: str = DEFAULT_ORIGINAL_MAPPING,
                  num_heading_bins: int = 12,
                  min_box_height: float = 1.0,
                  code_size: int = 7) -> None:
@@ -163,41 +245,19 @@ class GeometryErrorCoder(BaseBBoxCoder):
         return self.encode_box6d(centers_2d, bboxes, input_size)
 
     # ------------------------------------------------------------ decode
-    def original_frame(self, ori_shape: Tuple[int, int],
-                       input_shape: Tuple[int, int]
-                       ) -> Tuple[Tuple[float, float], Tuple[float, float]]:
-        """Scale and offset that map normalised input (u, v) to original
-        pixels: ``original = normalised * scale + offset``.
+    def original_affine(self, img_meta: dict) -> np.ndarray:
+        """:func:`original_affine` with this coder's mapping."""
+        return original_affine(img_meta, self.original_mapping)
 
-        Args:
-            ori_shape (tuple[int]): Original image (h, w).
-            input_shape (tuple[int]): Network input (h, w) (``img_shape``).
+    def original_height(self, img_meta: dict) -> float:
+        """:func:`original_height` with this coder's mapping."""
+        return original_height(img_meta, self.original_mapping)
 
-        Returns:
-            tuple: ``(scale_u, scale_v)`` and ``(offset_u, offset_v)``.
-        """
-        ori_h, ori_w = ori_shape[:2]
-        if self.original_mapping == 'image_size':
-            return (float(ori_w), float(ori_h)), (0., 0.)
-        input_h, input_w = input_shape[:2]
-        span_v = input_h * ori_w / input_w  # input height in original px
-        return (float(ori_w), span_v), (0., (ori_h - span_v) / 2)
-
-    def original_height(self, ori_shape: Tensor,
-                        input_shape: Tuple[int, int]) -> Tensor:
-        """The vertical scale of :meth:`original_frame` as a tensor.
-
-        Args:
-            ori_shape (Tensor): Original image (h, w) per image, (bs, 2).
-            input_shape (tuple[int]): Network input (h, w).
-
-        Returns:
-            Tensor: Original pixels per normalised input height, (bs, ).
-        """
-        if self.original_mapping == 'image_size':
-            return ori_shape[:, 0]
-        input_h, input_w = input_shape[:2]
-        return ori_shape[:, 1] * (input_h / input_w)
+    @staticmethod
+    def to_original(points: Tensor, affine: Tensor) -> Tensor:
+        """Normalised input points (..., 2) to original pixels by a (2, 3)
+        :func:`original_affine`."""
+        return points @ affine[:, :2].T + affine[:, 2]
 
     @staticmethod
     def box6d_to_xyxy(box6d: Tensor) -> Tensor:
@@ -215,7 +275,7 @@ class GeometryErrorCoder(BaseBBoxCoder):
             height_3d (Tensor): Has shape (bs, num_queries).
             focal (Tensor): Original focal length per image, (bs, ).
             img_height (Tensor): Original pixels per normalised input
-                height (:meth:`original_frame`), (bs, ).
+                height (:func:`original_height`), (bs, ).
             box_height_error (Tensor, optional): Pixels subtracted from the
                 2D height, (bs, num_queries).
 
@@ -244,7 +304,7 @@ class GeometryErrorCoder(BaseBBoxCoder):
                 log_sigma), has shape (bs, num_queries, 2).
             focal (Tensor): Original fx per image, has shape (bs, ).
             img_height (Tensor): Original pixels per normalised input
-                height (:meth:`original_frame`), (bs, ).
+                height (:func:`original_height`), (bs, ).
             weighted_depth (Tensor, optional): Softmax-weighted depth map,
                 (bs, h_dep, w_dep); needed by 'depth_map' and 'fusion'.
 
@@ -319,16 +379,15 @@ class GeometryErrorCoder(BaseBBoxCoder):
 
     def decode(self, box6d: Tensor, size_3d: Tensor, depth: Tensor,
                heading_preds: Tensor, cam2img: Tensor,
-               ori_shape: Tuple[int, int],
-               input_shape: Optional[Tuple[int, int]] = None
-               ) -> Dict[str, Tensor]:
+               img_meta: dict) -> Dict[str, Tensor]:
         """Decode one image's selected queries to KITTI camera boxes.
 
-        Normalised coordinates are mapped back by
-        :meth:`original_frame` (official: times the original image size),
-        locations are back-projected with the original intrinsics, ``y`` is
-        moved to the bottom centre, and ``ry = alpha + atan2(u_2d - cu,
-        fu)`` uses the 2D box centre (as the official code).
+        Normalised coordinates are mapped to original pixels by
+        :func:`original_affine` (default: the inverse of the packed
+        ``trans_mat``), locations are back-projected with the original
+        intrinsics, ``y`` is moved to the bottom centre, and ``ry = alpha +
+        atan2(u_2d - cu, fu)`` uses the 2D box centre (as the official
+        code).
 
         Args:
             box6d (Tensor): Has shape (num_dets, 6).
@@ -336,23 +395,18 @@ class GeometryErrorCoder(BaseBBoxCoder):
             depth (Tensor): Has shape (num_dets, ).
             heading_preds (Tensor): Has shape (num_dets, 2 * bins).
             cam2img (Tensor): Original intrinsics, (3 | 4, 4) or (3, 3).
-            ori_shape (tuple[int]): Original image (h, w).
-            input_shape (tuple[int], optional): Network input (h, w);
-                needed by ``original_mapping='inverse_affine'``.
+            img_meta (dict): The image's metainfo: ``ori_shape``,
+                ``img_shape`` and (``'trans_mat'`` mapping) ``trans_mat``.
 
         Returns:
             dict: ``bboxes_3d`` (num_dets, 7) as (x, y, z, l, h, w, ry)
             with (x, y, z) the bottom centre; ``bboxes`` (num_dets, 4) 2D
             boxes (x1, y1, x2, y2) in original pixels; ``alpha``.
         """
-        if input_shape is None and self.original_mapping != 'image_size':
-            raise ValueError(f'original_mapping={self.original_mapping!r} '
-                             'needs the input shape')
-        scale, offset = self.original_frame(ori_shape, input_shape)
-        scale, offset = box6d.new_tensor(scale), box6d.new_tensor(offset)
-        centre = box6d[:, :2] * scale + offset
-        bboxes = (self.box6d_to_xyxy(box6d) * scale.repeat(2) +
-                  offset.repeat(2))
+        affine = box6d.new_tensor(self.original_affine(img_meta))
+        centre = self.to_original(box6d[:, :2], affine)
+        bboxes = self.to_original(
+            self.box6d_to_xyxy(box6d).view(-1, 2, 2), affine).view(-1, 4)
         fu, fv = cam2img[0, 0], cam2img[1, 1]
         cu, cv = cam2img[0, 2], cam2img[1, 2]
         tx = -cam2img[0, 3] / fu if cam2img.shape[1] > 3 else 0.

@@ -146,15 +146,14 @@ class MonoDGPHead(BaseModule):
     def camera_tensors(self, batch_img_metas: List[dict],
                        device: torch.device) -> Tuple[Tensor, Tensor]:
         """Original focal length and original pixels per normalised input
-        height (the original image height in the official mapping) per
-        image, (bs, ) each."""
+        height (``GeometryErrorCoder.original_height``: from the packed
+        ``trans_mat``, or the original image height in the official
+        mapping) per image, (bs, ) each."""
         focal = [
             float(original_cam2img(meta)[0][0]) for meta in batch_img_metas
         ]
         height = [
-            self.bbox_coder.original_frame(meta['ori_shape'],
-                                           meta['img_shape'])[0][1]
-            for meta in batch_img_metas
+            self.bbox_coder.original_height(meta) for meta in batch_img_metas
         ]
         return (torch.tensor(focal, device=device),
                 torch.tensor(height, device=device))
@@ -493,8 +492,7 @@ class MonoDGPHead(BaseModule):
         cam2img = box6d.new_tensor(original_cam2img(img_meta))
         decoded = self.bbox_coder.decode(box6d[query], size_3d[query],
                                          depth[query, 0], heading[query],
-                                         cam2img, img_meta['ori_shape'][:2],
-                                         img_meta['img_shape'][:2])
+                                         cam2img, img_meta)
         scores = probs * torch.exp(-depth[query, 1])
         box_type = img_meta.get('box_type_3d', CameraInstance3DBoxes)
         results_3d = InstanceData(

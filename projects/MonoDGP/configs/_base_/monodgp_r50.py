@@ -88,9 +88,13 @@ model = dict(
         num_classes=num_classes,
         embed_dims=embed_dims,
         num_layers=num_layers,
+        # official: normalised coordinates times the original image size
+        # (exact only for the input's aspect ratio: 0.6 % off vertically at
+        # 1280x384 on 1242x375); the coder's default decodes through the
+        # packed trans_mat instead, exact for any input size
         bbox_coder=dict(type='GeometryErrorCoder',
                         depth_mode='geometry_error', num_heading_bins=12,
-                        min_box_height=1.0),
+                        min_box_height=1.0, original_mapping='image_size'),
         loss_cls=dict(type='mmdet.FocalLoss', use_sigmoid=True, gamma=2.0,
                       alpha=0.25, loss_weight=2.0),
         loss_bbox=dict(type='mmdet.L1Loss', loss_weight=5.0),

@@ -8,16 +8,19 @@ and ``decode_detections``):
 
 1. class probabilities ``sigmoid(logits)``, the ``max_per_img`` largest
    (query, class) pairs, kept where the probability is >= ``score_thr``;
-2. normalised coordinates to original pixels (``original_mapping``), the
-   projected centre back-projected with the original intrinsics at the
-   predicted depth, ``y`` moved to the bottom centre;
+2. normalised coordinates to original pixels (``original_affine`` of the
+   coder: the inverse of the packed ``trans_mat``, or the official image
+   size), the projected centre back-projected with the original intrinsics
+   at the predicted depth, ``y`` moved to the bottom centre;
 3. the observation angle from its bins, ``ry = alpha + atan2(u - cu, fu)``
    with ``u`` the 2D box centre; the score ``prob * exp(-log_sigma)``.
 """
 import math
-from typing import Dict, Sequence
+from typing import Dict
 
 import numpy as np
+
+from ..geometry_error_coder import DEFAULT_ORIGINAL_MAPPING, original_affine
 
 __all__ = ['decode_detections', 'DecodeSettings']
 
@@ -33,13 +36,13 @@ class DecodeSettings:
         score_thr (float): Keep class probabilities >= it.
         max_per_img (int): Top-k of (query, class) pairs.
         num_heading_bins (int): Bins of the observation angle.
-        original_mapping (str): ``'image_size'`` or ``'inverse_affine'``
+        original_mapping (str): ``'trans_mat'`` or ``'image_size'``
             (``GeometryErrorCoder``).
     """
 
     def __init__(self, num_classes: int = 3, score_thr: float = 0.2,
                  max_per_img: int = 50, num_heading_bins: int = 12,
-                 original_mapping: str = 'image_size') -> None:
+                 original_mapping: str = DEFAULT_ORIGINAL_MAPPING) -> None:
         self.num_classes = num_classes
         self.score_thr = score_thr
         self.max_per_img = max_per_img
@@ -62,21 +65,12 @@ class DecodeSettings:
             score_thr=test_cfg['score_thr'],
             max_per_img=test_cfg['max_per_img'],
             num_heading_bins=coder.get('num_heading_bins', 12),
-            original_mapping=coder.get('original_mapping', 'image_size'))
+            original_mapping=coder.get('original_mapping',
+                                       DEFAULT_ORIGINAL_MAPPING))
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-x))
-
-
-def _original_frame(ori_shape, input_shape, mapping):
-    """Scale and offset from normalised input to original pixels."""
-    ori_h, ori_w = (float(v) for v in ori_shape[:2])
-    if mapping == 'image_size':
-        return np.array([ori_w, ori_h]), np.zeros(2)
-    input_h, input_w = input_shape[:2]
-    span_v = input_h * ori_w / input_w
-    return np.array([ori_w, span_v]), np.array([0.0, (ori_h - span_v) / 2])
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -86,7 +80,7 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 
 def decode_detections(outputs: Dict[str, np.ndarray], cam2img: np.ndarray,
-                      ori_shape: Sequence[int], input_shape: Sequence[int],
+                      img_meta: dict,
                       settings: DecodeSettings) -> Dict[str, np.ndarray]:
     """Detections of one image.
 
@@ -96,8 +90,8 @@ def decode_detections(outputs: Dict[str, np.ndarray], cam2img: np.ndarray,
             ``size_3d`` (num_queries, 3), ``heading`` (num_queries, 24),
             ``depth`` (num_queries, 2), as the graph gives them.
         cam2img (np.ndarray): Original intrinsics, (3 | 4, 4).
-        ori_shape (Sequence[int]): Original image (h, w).
-        input_shape (Sequence[int]): Network input (h, w).
+        img_meta (dict): The image's metainfo: ``ori_shape``, the network
+            input ``img_shape`` and (``'trans_mat'`` mapping) ``trans_mat``.
         settings (DecodeSettings): Threshold, top-k, coder settings.
 
     Returns:
@@ -120,12 +114,15 @@ def decode_detections(outputs: Dict[str, np.ndarray], cam2img: np.ndarray,
     depth, log_sigma = np.asarray(outputs['depth'], np.float32)[query].T
     heading = np.asarray(outputs['heading'], np.float32)[query]
 
-    scale, offset = _original_frame(ori_shape, input_shape,
-                                    settings.original_mapping)
-    centre = box6d[:, :2] * scale + offset
+    affine = original_affine(img_meta, settings.original_mapping)
+
+    def to_original(points):
+        return points @ affine[:, :2].T + affine[:, 2]
+
+    centre = to_original(box6d[:, :2])
     cx, cy, left, right, top, bottom = box6d.T
     bboxes = np.stack([cx - left, cy - top, cx + right, cy + bottom], -1)
-    bboxes = bboxes * np.tile(scale, 2) + np.tile(offset, 2)
+    bboxes = to_original(bboxes.reshape(-1, 2, 2)).reshape(-1, 4)
     cam2img = np.asarray(cam2img, np.float64)
     fu, fv = cam2img[0, 0], cam2img[1, 1]
     cu, cv = cam2img[0, 2], cam2img[1, 2]

@@ -3,8 +3,9 @@
 
 :class:`MonoDGPTensorModule` wraps a :class:`MonoDGP` so that its inputs
 are the normalised image, the original camera matrix and the original
-image size (no data samples) and its outputs are the raw predictions of
-the last 3D decoder layer, the same tensors as ``model._forward``:
+pixels per normalised input height (no data samples) and its outputs are
+the raw predictions of the last 3D decoder layer, the same tensors as
+``model._forward``:
 
 ======================  ==========================  ====================
 name                    shape                       meaning
@@ -13,7 +14,9 @@ name                    shape                       meaning
                                                     input (the config's
                                                     data preprocessor)
 ``cam2img`` (in)        (bs, 4, 4) float32          original intrinsics
-``ori_shape`` (in)      (bs, 2) float32             original (h, w)
+``original_height``     (bs, ) float32              original pixels per
+(in)                                                normalised input
+                                                    height (see below)
 ``cls_scores`` (out)    (bs, num_queries, classes)  class logits
 ``box6d`` (out)         (bs, num_queries, 6)        (cx3d, cy3d, l, r, t,
                                                     b) normalised by the
@@ -22,6 +25,12 @@ name                    shape                       meaning
 ``heading`` (out)       (bs, num_queries, 24)       bin logits, residuals
 ``depth`` (out)         (bs, num_queries, 2)        (depth m, log sigma)
 ======================  ==========================  ====================
+
+``original_height`` is the sample's ``GeometryErrorCoder.original_height``
+(the scale of the geometric depth ``f * H / h``: from its packed
+``trans_mat``, or the original image height in the official mapping), so
+the graph holds no image-to-network mapping; the numpy decoding maps boxes
+with the same coder function (``decode.py``).
 
 :func:`export_onnx` traces it with deformable attention on mmcv's
 ``grid_sample`` path, which ONNX has as a standard operator (``GridSample``,
@@ -46,19 +55,20 @@ __all__ = ['MonoDGPTensorModule', 'export_onnx', 'example_inputs',
            'config_input_shape', 'check_export_shape', 'INPUT_NAMES',
            'OUTPUT_NAMES', 'DEFAULT_OPSET', 'ExportShapeError']
 
-INPUT_NAMES = ('img', 'cam2img', 'ori_shape')
+INPUT_NAMES = ('img', 'cam2img', 'original_height')
 OUTPUT_NAMES = ('cls_scores', 'box6d', 'size_3d', 'heading', 'depth')
 #: ONNX opset: GridSample needs 16; LayerNormalization is a single op
 #: from 17 on.
 DEFAULT_OPSET = 17
 #: Sampler that traces to standard ops (GridSample).
 EXPORT_SAMPLER = 'grid_sample'
-#: KITTI P2 of the 1242x375 camera and that image's (h, w): the example
-#: camera of the trace (its values do not enter the graph's structure).
+#: KITTI P2 of the 1242x375 camera and that image's height (its original
+#: pixels per input height in the official mapping): the example camera of
+#: the trace (its values do not enter the graph's structure).
 EXAMPLE_CAM2IMG = ((721.5377, 0.0, 609.5593, 44.85728),
                    (0.0, 721.5377, 172.854, 0.2163791),
                    (0.0, 0.0, 1.0, 0.002745884), (0.0, 0.0, 0.0, 1.0))
-EXAMPLE_ORI_SHAPE = (375.0, 1242.0)
+EXAMPLE_ORIGINAL_HEIGHT = 375.0
 
 
 #: Test-pipeline step whose ``input_size`` (w, h) is the network input.
@@ -104,7 +114,8 @@ def check_export_shape(model: nn.Module, input_shape: Sequence[int]) -> None:
 
 
 class MonoDGPTensorModule(nn.Module):
-    """A MonoDGP model as ``(img, cam2img, ori_shape) -> raw outputs``.
+    """A MonoDGP model as ``(img, cam2img, original_height) -> raw
+    outputs``.
 
     Args:
         model (MonoDGP): The detector, in eval mode.
@@ -131,13 +142,15 @@ class MonoDGPTensorModule(nn.Module):
         return samples
 
     def forward(self, img: Tensor, cam2img: Tensor,
-                ori_shape: Tensor) -> Tuple[Tensor, ...]:
+                original_height: Tensor) -> Tuple[Tensor, ...]:
         """Raw outputs of the last 3D decoder layer.
 
         Args:
             img (Tensor): (bs, 3, H, W), normalised.
             cam2img (Tensor): (bs, 4, 4) original intrinsics.
-            ori_shape (Tensor): (bs, 2) original image (h, w).
+            original_height (Tensor): (bs, ) original pixels per
+                normalised input height
+                (``GeometryErrorCoder.original_height`` of the sample).
 
         Returns:
             tuple[Tensor]: ``cls_scores``, ``box6d``, ``size_3d``,
@@ -147,13 +160,11 @@ class MonoDGPTensorModule(nn.Module):
         head = model.bbox_head
         head_inputs = model.forward_features(img, self._samples(len(img)))
         focal = cam2img[:, 0, 0]
-        img_height = head.bbox_coder.original_height(ori_shape,
-                                                     self.input_shape)
         # every layer (each has its own branches); the graph keeps only
         # what the last one's outputs need
         outs = head.forward_with_camera(
             head_inputs['hidden_states'], head_inputs['references'], focal,
-            img_height, weighted_depth=head_inputs['weighted_depth'])
+            original_height, weighted_depth=head_inputs['weighted_depth'])
         return tuple(outs[name][-1] for name in OUTPUT_NAMES)
 
 
@@ -164,7 +175,7 @@ def example_inputs(input_shape: Sequence[int], batch: int = 1,
     return dict(
         img=torch.randn(batch, 3, *input_shape, generator=gen),
         cam2img=torch.tensor([EXAMPLE_CAM2IMG] * batch),
-        ori_shape=torch.tensor([EXAMPLE_ORI_SHAPE] * batch))
+        original_height=torch.tensor([EXAMPLE_ORIGINAL_HEIGHT] * batch))
 
 
 def export_onnx(model: nn.Module, path: str,

@@ -18,6 +18,7 @@ from mmdet3d.structures import CameraInstance3DBoxes, Det3DDataSample
 from mmengine.structures import InstanceData
 
 from ..errors import InputError
+from ..geometry_error_coder import original_height
 from ..monodgp_head import original_cam2img
 from .decode import DecodeSettings, decode_detections
 from .runtimes import open_session
@@ -85,10 +86,12 @@ class RuntimeDetector:
             np.asarray(original_cam2img(s.metainfo), np.float32)
             for s in samples
         ])
-        ori_shape = np.array([s.metainfo['ori_shape'][:2] for s in samples],
-                             np.float32)
+        heights = np.array([
+            original_height(s.metainfo, self.settings.original_mapping)
+            for s in samples
+        ], np.float32)
         return dict(img=imgs.numpy().astype(np.float32), cam2img=cam2img,
-                    ori_shape=ori_shape)
+                    original_height=heights)
 
     def test_step(self, data: dict) -> List[Det3DDataSample]:
         """Preprocess, run the graph image by image, decode.
@@ -109,8 +112,7 @@ class RuntimeDetector:
                 {name: value[i:i + 1] for name, value in inputs.items()})
             dets = decode_detections(
                 {name: value[0] for name, value in outputs.items()},
-                inputs['cam2img'][i], sample.metainfo['ori_shape'],
-                sample.metainfo['img_shape'], self.settings)
+                inputs['cam2img'][i], sample.metainfo, self.settings)
             self._attach(sample, dets)
         return samples
 

@@ -200,7 +200,9 @@ class MonoDGPAffineResize(BaseTransform):
     NOTE: the zoom by ``1 / crop_scale`` is modelled as the original
     camera seeing the object at ``crop_scale * z``, which is what the
     geometric depth ``f * H3d / h2d`` of the model computes with the
-    original fx and the box height in original-image units.
+    original fx and the box height in original-image units of the unzoomed
+    transform (``GeometryErrorCoder``'s ``original_height``: ``trans_mat``
+    without ``crop_scale``, or the image height in the official mapping).
 
     Required Keys:
 
