@@ -2,11 +2,12 @@
 """Shared helpers of the tests: configs, tiny synthetic batches, the real
 KITTI frame 000007."""
 import copy
-import importlib.util
 import math
 import os
 import os.path as osp
 import shutil
+import subprocess
+import sys
 
 import torch
 from mmdet3d.registry import DATASETS
@@ -34,13 +35,17 @@ NO_AUGMENTATION = dict(
     MonoDGPAffineResize=dict(random_crop=0.0))
 
 
-def load_tool(name):
-    """``tools/<name>.py`` as a module."""
-    spec = importlib.util.spec_from_file_location(
-        f'monodgp_tool_{name}', osp.join(REPO, 'tools', f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def run_tool_script(path, *args, timeout=None, **kwargs):
+    """Run ``tools/<path>`` (e.g. ``'misc/gpu_check.py'``) with this
+    Python from the repository root, as its command line does.
+
+    Returns:
+        subprocess.CompletedProcess: With ``returncode`` and the text of
+        ``stdout`` / ``stderr``.
+    """
+    return subprocess.run(
+        [sys.executable, osp.join(REPO, 'tools', path), *map(str, args)],
+        cwd=REPO, capture_output=True, text=True, timeout=timeout, **kwargs)
 
 
 def official_waymo_python():

@@ -1,5 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Tests of ``tools/benchmark.py`` and of the peer configs in ``configs/``.
+"""Tests of ``tools/analysis_tools/benchmark.py``, of its measurements
+(``projects.MonoDGP.monodgp.analysis``) and of the peer configs in
+``configs/``.
 
 The fast tests run the tool on the smallest MonoDGP config at 64x128 with
 two timed runs and no training step, and build SMOKE / PGD / MonoFlex with
@@ -7,15 +9,17 @@ one tiny forward each; the training steps and profiles are ``slow``.
 """
 import importlib.util
 import json
-import os.path as osp
 import sys
 
 import pytest
 import torch
 from mmengine.config import Config
 
-sys.path.insert(0, osp.join(osp.dirname(osp.dirname(__file__)), 'tools'))
-import benchmark  # noqa: E402
+from model_utils import run_tool_script
+from projects.MonoDGP.monodgp.analysis import (benchmark, model_calls,
+                                               synthetic_batch)
+
+TOOL = 'analysis_tools/benchmark.py'
 
 SMALL = 'projects/MonoDGP/configs/backbones/monodgp_r18_kitti.py'
 PEERS = [
@@ -30,9 +34,10 @@ KEYS = ('params_total', 'params_trainable', 'macs_g', 'latency_median_s',
 
 
 def _run(tmp_path, config, *extra):
-    """Run the tool's ``main`` and return the JSON entry of ``config``."""
+    """Run the tool and return the JSON entry of ``config``."""
     out = tmp_path / 'bench.json'
-    benchmark.main([config, *TINY, '--json', str(out), *extra])
+    proc = run_tool_script(TOOL, config, *TINY, '--json', out, *extra)
+    assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     assert set(data['environment']) >= {'torch', 'threads', 'load_avg_1m'}
     return data['results'][config]
@@ -41,7 +46,7 @@ def _run(tmp_path, config, *extra):
 def test_tool_writes_documented_keys(tmp_path):
     result = _run(tmp_path, SMALL, '--no-train')
     assert set(KEYS) <= set(result)
-    model = benchmark.build_model(benchmark.load_config(SMALL))
+    model = model_calls.build_model(model_calls.load_config(SMALL))
     assert result['params_total'] == sum(p.numel()
                                          for p in model.parameters())
     assert result['params_trainable'] == sum(
@@ -73,7 +78,7 @@ def test_expand_configs_skips_bases():
 
 
 def test_samples_carry_the_peer_metainfo():
-    inputs, samples = benchmark.make_batch(2, (64, 128), num_gts=3)
+    inputs, samples = synthetic_batch.make_batch(2, (64, 128), num_gts=3)
     assert inputs['imgs'].shape == (2, 3, 64, 128)
     meta = samples[0].metainfo
     for key in ('cam2img', 'trans_mat', 'affine_aug', 'pad_shape',
@@ -102,13 +107,13 @@ def test_peer_config_settings(path):
 
 @pytest.mark.parametrize('path', PEERS)
 def test_peer_builds_and_runs_tiny_forward(path):
-    cfg = benchmark.load_config(path)
+    cfg = model_calls.load_config(path)
     assert cfg.model.backbone.init_cfg is None
-    model = benchmark.build_model(cfg).eval()
-    inputs, samples = benchmark.make_batch(1, (64, 128))
+    model = model_calls.build_model(cfg).eval()
+    inputs, samples = synthetic_batch.make_batch(1, (64, 128))
     with torch.no_grad():
-        out = benchmark.predict(model, inputs, samples)
-    tensors = benchmark._tensors(out)
+        out = model_calls.predict(model, inputs, samples)
+    tensors = model_calls.output_tensors(out)
     if tensors:  # MonoFlex: the head's raw outputs
         assert all(torch.isfinite(t).all() for t in tensors)
     else:
@@ -131,8 +136,9 @@ def test_train_step_and_profile(tmp_path, path):
 def test_several_configs_run_in_subprocesses(tmp_path):
     out = tmp_path / 'bench.json'
     configs = [SMALL, PEERS[2]]
-    benchmark.main([*configs, *TINY, '--no-train', '--no-flops', '--json',
-                    str(out)])
+    proc = run_tool_script(TOOL, *configs, *TINY, '--no-train', '--no-flops',
+                           '--json', out)
+    assert proc.returncode == 0, proc.stderr
     results = json.loads(out.read_text())['results']
     assert list(results) == configs
     for result in results.values():
@@ -146,12 +152,13 @@ def test_failing_config_is_reported_and_the_run_goes_on(tmp_path):
     for path in bad:
         path.write_text("model = dict(type='NoSuchDetector')\n")
     out = tmp_path / 'bench.json'
-    benchmark.main([*map(str, bad), *TINY, '--no-train', '--no-flops',
-                    '--json', str(out)])
+    proc = run_tool_script(TOOL, *bad, *TINY, '--no-train', '--no-flops',
+                           '--json', out)
+    assert proc.returncode == 1  # some config failed
     data = json.loads(out.read_text())['results']
     assert set(data) == set(map(str, bad))
     assert all('exit status' in r['error'] for r in data.values())
-    assert 'failed: exit status' in benchmark.markdown_table(data.values())
+    assert 'failed: exit status' in proc.stdout
 
 
 #: a stand-in for official_cpu_harness.py: writes its latency JSON
@@ -178,7 +185,7 @@ def _fake_official(tmp_path):
     return root, harness
 
 
-def test_backends_and_the_official_ratio(tmp_path, capsys):
+def test_backends_and_the_official_ratio(tmp_path):
     """Every backend gets a row; the official code is timed in the same
     run (here a stand-in harness) and each row shows its ratio."""
     backends = ['torch', 'torch-bf16'] + [
@@ -187,18 +194,18 @@ def test_backends_and_the_official_ratio(tmp_path, capsys):
     ]
     root, harness = _fake_official(tmp_path)
     out = tmp_path / 'bench.json'
-    benchmark.main([
-        SMALL, '--shape', '384', '1280', '--runs', '1', '--warmup', '0',
-        '--threads', '1', '--no-train', '--no-flops', '--json', str(out),
-        '--backend', *backends, '--official', str(root),
-        '--official-harness', str(harness)
-    ])
+    proc = run_tool_script(
+        TOOL, SMALL, '--shape', '384', '1280', '--runs', '1', '--warmup',
+        '0', '--threads', '1', '--no-train', '--no-flops', '--json', out,
+        '--backend', *backends, '--official', root, '--official-harness',
+        harness)
+    assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     assert data['official']['latency_median_s'] == 2.0
     assert data['official']['threads'] == 1
     result = data['results'][SMALL]
     assert list(result['backends']) == backends
-    printed = capsys.readouterr().out
+    printed = proc.stdout
     assert '| official MonoDGP | torch fake | 2.000 / 1.500 / 2.500 | 1.00 |' \
         in printed
     for backend, timed in result['backends'].items():
@@ -210,14 +217,17 @@ def test_backends_and_the_official_ratio(tmp_path, capsys):
 def test_official_needs_its_venv_and_shape(tmp_path):
     root, harness = _fake_official(tmp_path)
     with pytest.raises(ValueError, match='384x1280'):
-        benchmark.main([SMALL, *TINY, '--no-train', '--no-flops',
-                        '--official', str(root), '--official-harness',
-                        str(harness)])
+        benchmark.official_latency(benchmark.BenchmarkSettings(
+            shape=(64, 128), official=str(root),
+            official_harness=str(harness)))
     with pytest.raises(ValueError, match='venv'):
-        benchmark.main([SMALL, *TINY, '--official', str(tmp_path)])
+        benchmark.official_latency(benchmark.BenchmarkSettings(
+            official=str(tmp_path), official_harness=str(harness)))
 
 
 def test_runtime_backend_needs_a_monodgp_config():
+    settings = benchmark.BenchmarkSettings(
+        shape=(64, 128), runs=2, warmup=1, no_train=True, no_flops=True,
+        backend=('torch-bf16', ))
     with pytest.raises(ValueError, match='MonoDGP'):
-        benchmark.main([PEERS[0], *TINY, '--no-train', '--no-flops',
-                        '--backend', 'torch-bf16'])
+        benchmark.benchmark_config(PEERS[0], settings)

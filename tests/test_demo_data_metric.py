@@ -10,7 +10,8 @@ from mmdet3d.structures import CameraInstance3DBoxes
 from mmengine.fileio import load
 from mmengine.registry import DefaultScope
 
-from model_utils import load_tool, make_demo_set
+from model_utils import make_demo_set
+from projects.MonoDGP.monodgp.analysis import depth_error
 from projects.MonoDGP.monodgp.evaluation import cpu_rotate_iou
 
 CLASSES = ['Pedestrian', 'Cyclist', 'Car']
@@ -82,7 +83,7 @@ def test_dataset_loads_demo_frames(demo_root):
 
 def ground_truth_predictions(infos, perturb):
     """KittiMetric inputs: each frame's label_2 boxes as predictions."""
-    as_result = load_tool('depth_error_ap').instances_as_result
+    as_result = depth_error.instances_as_result
     gen = np.random.default_rng(0)
     results = []
     for idx, info in enumerate(infos):
@@ -208,14 +209,13 @@ def test_first_frame_without_detections_is_still_evaluated(demo_root):
 
 
 def test_move_along_rays_keeps_the_projected_centre():
-    depth_error_ap = load_tool('depth_error_ap')
     gen = np.random.default_rng(0)
     boxes = np.concatenate([
         gen.uniform([-10, 1, 5], [10, 2, 50], (6, 3)),
         gen.uniform([3, 1.3, 1.5], [5, 1.8, 2], (6, 3)),
         gen.uniform(-3, 3, (6, 1))], 1)
     factors = np.exp(0.1 * gen.standard_normal(6))
-    moved = depth_error_ap.move_along_rays(boxes, factors)
+    moved = depth_error.move_along_rays(boxes, factors)
     gravity = CameraInstance3DBoxes(torch.from_numpy(boxes)).gravity_center
     moved_gravity = CameraInstance3DBoxes(
         torch.from_numpy(moved)).gravity_center
@@ -228,12 +228,11 @@ def test_move_along_rays_keeps_the_projected_centre():
 def test_depth_error_ap_falls_with_the_error(demo_root):
     """Exact depth scores 100, a 10 % depth error far less (the demo
     README's depth-precision figures come from this tool)."""
-    depth_error_ap = load_tool('depth_error_ap')
-    table = depth_error_ap.depth_error_ap(
+    table = depth_error.depth_error_ap(
         str(demo_root / 'kitti_infos_val.pkl'), [1e-3, 0.1], seeds=1)
     for key in ('BEV_AP40_moderate_loose', '3D_AP40_moderate_strict'):
         assert table[1e-3][key] == pytest.approx(100.0)
     assert table[0.1]['BEV_AP40_moderate_loose'] < 50
     assert table[0.1]['3D_AP40_moderate_strict'] < \
         table[0.1]['BEV_AP40_moderate_loose']
-    assert '| 0.1 |' in depth_error_ap.format_table(table)
+    assert '| 0.1 |' in depth_error.format_table(table)

@@ -14,7 +14,8 @@ from mmdet3d.structures import CameraInstance3DBoxes, points_cam2img
 from mmengine.fileio import load
 from mmengine.structures import InstanceData
 
-from model_utils import REPO, load_tool, make_demo_set
+from model_utils import REPO, make_demo_set
+from projects.MonoDGP.monodgp.analysis import depth_error
 from projects.MonoDGP.monodgp.converters.kitti_mono import \
     create_kitti_mono_infos
 from projects.MonoDGP.monodgp.evaluation import (MonoDGPKittiMetric,
@@ -141,16 +142,15 @@ def noisy_predictions(ann_file, depth_factor=1.0, alpha_offset=0.0):
     """Each frame's labelled objects, 3D boxes moved along their rays by
     ``depth_factor`` and a 5 % depth error (seeded), 2D boxes and alphas
     exact (plus ``alpha_offset``)."""
-    tool = load_tool('depth_error_ap')
     gen = np.random.default_rng(0)
     results = []
     for idx, info in enumerate(load(ann_file)['data_list']):
         inst = [i for i in info['instances'] if i['bbox_label'] >= 0]
         boxes = np.array([i['bbox_3d'] for i in inst]).reshape(-1, 7)
-        boxes = tool.move_along_rays(
+        boxes = depth_error.move_along_rays(
             boxes,
             depth_factor * np.exp(0.05 * gen.standard_normal(len(boxes))))
-        result = tool.instances_as_result(
+        result = depth_error.instances_as_result(
             inst, boxes, gen.uniform(0.1, 1.0, len(inst)), idx)
         result['pred_instances_3d'].alphas += alpha_offset
         results.append(result)

@@ -1,13 +1,14 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """The plugin with converted official weights reproduces the official raw
-outputs (``tools/compare_official_outputs.py``).
+outputs (``projects.MonoDGP.monodgp.analysis.official_outputs``, the
+comparison of ``tools/analysis_tools/compare_official_outputs.py``).
 
 Needs a golden file of the official model (weights, one input, its eval
 outputs; ~175-280 MB, never in git), named by ``MONODGP_OFFICIAL_GOLDEN``::
 
     OFFICIAL_DIR=... $OFFICIAL_DIR/venv/bin/python \\
-        tools/compare_official_outputs.py --write-golden golden.pth \\
-        --perturb-seed 1
+        tools/analysis_tools/compare_official_outputs.py \\
+        --write-golden golden.pth --perturb-seed 1
     MONODGP_OFFICIAL_GOLDEN=golden.pth python -m pytest -m slow \\
         tests/test_official_equivalence.py
 
@@ -16,24 +17,15 @@ unperturbed initial weights (norms (1, 0), zero attention projections,
 equal class biases) cannot reveal a swapped norm, attention projection or
 class bias; ``--perturb-seed`` can.
 """
-import importlib.util
 import os
 import os.path as osp
 
 import pytest
 
-REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-TOOL = osp.join(REPO_ROOT, 'tools', 'compare_official_outputs.py')
+from projects.MonoDGP.monodgp.analysis import official_outputs
+
 GOLDEN_ENV = 'MONODGP_OFFICIAL_GOLDEN'
 ATOL = 1e-4
-
-
-def _load_tool():
-    spec = importlib.util.spec_from_file_location('compare_official_outputs',
-                                                  TOOL)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope='module')
@@ -45,8 +37,8 @@ def comparison():
                     'docstring to write one)')
     if not osp.isfile(path):
         pytest.skip(f'{GOLDEN_ENV}={path!r} is not a file')
-    tool = _load_tool()
-    return tool.compare(tool.load_golden(path), atol=ATOL)
+    return official_outputs.compare(official_outputs.load_golden(path),
+                                    atol=ATOL)
 
 
 def _failures(rows):
@@ -75,7 +67,8 @@ def test_every_official_stage_matches(comparison):
     stages = comparison['stages']
     if not stages:
         pytest.skip('the golden file has no intermediates (write it with '
-                    'tools/compare_official_outputs.py --write-golden)')
+                    'tools/analysis_tools/compare_official_outputs.py '
+                    '--write-golden)')
     failures = _failures(stages)
     assert not failures, (
         f'stages beyond atol*max(1, |ref|) (atol={ATOL}); first divergent: '

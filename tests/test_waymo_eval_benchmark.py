@@ -1,27 +1,28 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""``tools/benchmark_waymo_eval.py`` on a tiny set (official op if any)."""
+"""``tools/analysis_tools/benchmark_waymo_eval.py`` on a tiny set
+(official op if any)."""
 import json
 
-from model_utils import load_tool, official_waymo_python
+from model_utils import official_waymo_python, run_tool_script
 
 __all__ = []
 
 
-def test_benchmark_tool_reports_both(tmp_path, capsys):
+def test_benchmark_tool_reports_both(tmp_path):
     """Times, memory and the AP difference (0) come back in the table."""
     out = tmp_path / 'report.json'
-    args = ['--frames', '20', '--cpus', '-1', '--json', str(out)]
+    args = ['--frames', '20', '--cpus', '-1', '--json', out]
     python = official_waymo_python()
     if python:
         args += ['--waymo-venv-python', python]
-    load_tool('benchmark_waymo_eval').main(args)
+    proc = run_tool_script('analysis_tools/benchmark_waymo_eval.py', *args)
+    assert proc.returncode == 0, proc.stderr[-3000:]
     report = json.loads(out.read_text())
     assert report['num_frames'] == 20 and report['num_gt'] > 0
     assert report['plugin']['seconds'] > 0
     assert report['plugin']['rss_peak_mb'] >= report['plugin'][
         'rss_before_mb'] > 0
-    assert '| plugin, `WaymoMonoMetric.compute_metrics` |' in \
-        capsys.readouterr().out
+    assert '| plugin, `WaymoMonoMetric.compute_metrics` |' in proc.stdout
     if python:
         assert report['max_abs_diff'] == [0.0]
         assert report['official']['seconds'][0] > 0

@@ -63,9 +63,11 @@ class OfficialCode:
 
     def write_golden(self, path: str, perturb_seed: int = 1) -> str:
         """The official model with seeded weight noise, its input and raw
-        outputs (``tools/compare_official_outputs.py --write-golden``)."""
+        outputs (``tools/analysis_tools/compare_official_outputs.py
+        --write-golden``)."""
         self.run_file(
-            osp.join(REPO, 'tools', 'compare_official_outputs.py'),
+            osp.join(REPO, 'tools', 'analysis_tools',
+                     'compare_official_outputs.py'),
             '--write-golden', path, '--perturb-seed', perturb_seed,
             '--harness', self.harness)
         return path

@@ -36,7 +36,8 @@ from mmdet3d.structures import (CameraInstance3DBoxes, Det3DDataSample,
 from mmengine.fileio import load
 from mmengine.structures import InstanceData
 
-from model_utils import REPO, load_tool
+from model_utils import REPO
+from projects.MonoDGP.monodgp.analysis.depth_error import move_along_rays
 from projects.MonoDGP.monodgp.converters.kitti_mono import \
     create_kitti_mono_infos
 from projects.MonoDGP.monodgp.converters.synthetic_kitti import \
@@ -109,7 +110,6 @@ def frame_detections(info, categories, rng):
     2D box, alpha, score per detection."""
     names = {v: k for k, v in categories.items()}
     width = info['images']['CAM2']['width']
-    move = load_tool('depth_error_ap').move_along_rays
     dets = []
     for inst in info['instances']:
         name = names.get(inst['bbox_label'])
@@ -120,8 +120,9 @@ def frame_detections(info, categories, rng):
             det_name = CLASSES[rng.integers(len(CLASSES))]
         for copy in range(2 if rng.random() < 0.15 else 1):
             noise = 1 + copy  # a duplicate is noisier
-            box = move(np.array([inst['bbox_3d']]),
-                       np.exp(0.02 * noise * rng.standard_normal(1)))[0]
+            box = move_along_rays(
+                np.array([inst['bbox_3d']]),
+                np.exp(0.02 * noise * rng.standard_normal(1)))[0]
             box[0] += 0.1 * noise * rng.standard_normal()
             box[3:6] *= np.exp(0.04 * noise * rng.standard_normal(3))
             box[6] = _wrap(box[6] + 0.08 * noise * rng.standard_normal())

@@ -2,10 +2,10 @@
 """One training step, official code vs plugin, on the same batch.
 
 The official model with seeded weight noise (a golden of
-``tools/compare_official_outputs.py``), converted into the plugin model of
-``monodgp_kitti.py``, dropout off on both sides, trains one step on the
-same batch of three images holding 3, 1 and 0 objects (Cars, a Pedestrian
-and a Cyclist: the class rows are permuted by the conversion). The
+``tools/analysis_tools/compare_official_outputs.py``), converted into the
+plugin model of ``monodgp_kitti.py``, dropout off on both sides, trains one
+step on the same batch of three images holding 3, 1 and 0 objects (Cars, a
+Pedestrian and a Cyclist: the class rows are permuted by the conversion). The
 official side (``official/train_step.py``) encodes the targets as its
 dataset does; the plugin gets the same objects as ``Det3DDataSample``s.
 Compared: every weighted loss term of both decoders, the depth map and the

@@ -1,9 +1,9 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Time the CPU Waymo metric beside the official op on a synthetic set.
 
-    python tools/benchmark_waymo_eval.py [--frames 13000] [--boxes 10]
-        [--vehicle-iou-thrs 0.7] [--waymo-venv-python PATH] [--cpus 1]
-        [--json PATH]
+    python tools/analysis_tools/benchmark_waymo_eval.py [--frames 13000]
+        [--boxes 10] [--vehicle-iou-thrs 0.7] [--waymo-venv-python PATH]
+        [--cpus 1] [--json PATH]
 
 Builds one synthetic Waymo front-camera set (every range bin, objects at
 the 30 / 50 m edges, LEVEL_2, duplicates, pi flips, wrong classes, scores
@@ -19,8 +19,8 @@ import os
 import os.path as osp
 import sys
 
-TOOLS = osp.dirname(osp.abspath(__file__))
-sys.path[:0] = [osp.dirname(TOOLS), TOOLS]
+sys.path.insert(0, osp.dirname(osp.dirname(osp.dirname(osp.abspath(
+    __file__)))))
 
 
 def parse_args(argv=None):
@@ -41,7 +41,7 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
-    from benchmark_kitti_eval import cpu_model
+    from projects.MonoDGP.monodgp.analysis.machine import cpu_model
     from projects.MonoDGP.monodgp.evaluation.waymo_eval_benchmark import (
         benchmark_waymo_eval, format_report)
     cpus = None if args.cpus == [-1] else args.cpus

@@ -2,10 +2,10 @@
 """What bfloat16 inference costs in precision, with converted official
 weights: fp32 and bf16 raw outputs of the same input, side by side.
 
-    python tools/compare_precision.py GOLDEN [--image IMG --calib CALIB]
-        [--config CONFIG] [--backend openvino-bf16 ...] [--json PATH]
+    python tools/analysis_tools/compare_precision.py GOLDEN
+        [--image IMG --calib CALIB] [--config CONFIG]
 
-GOLDEN is a golden file of ``tools/compare_official_outputs.py
+GOLDEN is a golden file of ``tools/analysis_tools/compare_official_outputs.py
 --write-golden`` (the official weights, converted here as that tool does).
 Two inputs are compared: the golden's own (a random normalised image) and
 a real frame (default: KITTI training frame 000007 of ``tests/data``) run
@@ -25,9 +25,8 @@ import sys
 
 import torch
 
-REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
+REPO_ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 sys.path.insert(0, REPO_ROOT)
-sys.path.insert(0, osp.join(REPO_ROOT, 'tools'))
 
 FRAME = osp.join(REPO_ROOT, 'tests', 'data', 'kitti_000007', 'training')
 DEFAULT_IMAGE = osp.join(FRAME, 'image_2', '000007.png')
@@ -128,7 +127,8 @@ def summarise(model, ref, low):
 
 def main(argv=None):
     args = parse_args(argv)
-    from compare_official_outputs import load_golden, make_data_samples
+    from projects.MonoDGP.monodgp.analysis.official_outputs import (
+        load_golden, make_data_samples)
     from projects.MonoDGP.monodgp.apis import init_model
     from projects.MonoDGP.monodgp.official_checkpoint import (
         convert_state_dict, extract_state_dict)

@@ -1,9 +1,9 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Overfit MonoDGP on a few frames and evaluate on the same frames.
 
-    python tools/overfit.py --data-root DIR [--frames ID ...] [--iters 1000]
-        [--repeat 41] [--config CFG] [--work-dir DIR] [--pretrained]
-        [--cfg-options k=v ...] [--debug]
+    python tools/analysis_tools/overfit.py --data-root DIR [--frames ID ...]
+        [--iters 1000] [--repeat 41] [--config CFG] [--work-dir DIR]
+        [--pretrained] [--cfg-options k=v ...] [--debug]
 
 A check for a data set or a change: trained without augmentation on the
 given frames of a converted KITTI-format folder, the model should reach
@@ -24,7 +24,8 @@ import os
 import os.path as osp
 import sys
 
-sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+sys.path.insert(0, osp.dirname(osp.dirname(osp.dirname(osp.abspath(
+    __file__)))))
 
 from mmengine.config import Config, DictAction  # noqa: E402
 from mmengine.fileio import dump, load  # noqa: E402

@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """One short check of MonoDGP on a CUDA GPU (the project never needs one).
 
-    python tools/gpu_check.py [--config CFG] [--shape 384 1280]
+    python tools/misc/gpu_check.py [--config CFG] [--shape 384 1280]
         [--train-iters 5] [--runs 50] [--warmup 10] [--json PATH]
 
 1. mmcv's compiled deformable-attention kernel is used on CUDA (calls of
@@ -13,13 +13,13 @@
 4. inference latency at batch 1, synchronised, median of ``--runs`` after
    ``--warmup``.
 
-Random weights (pretrained off) and the random inputs of
-``tools/benchmark.py``. Prints a table with the card; ``--device cpu`` runs
-the same steps on CPU only (to test this script without a GPU). ``CFG``
-defaults to ``projects/MonoDGP/configs/monodgp_kitti.py``.
+Random weights (pretrained off) and the synthetic batches of
+``tools/analysis_tools/benchmark.py`` (``projects.MonoDGP.monodgp.analysis``).
+Prints a table with the card; ``--device cpu`` runs the same steps on CPU
+only (to test this script without a GPU). ``CFG`` defaults to
+``projects/MonoDGP/configs/monodgp_kitti.py``.
 """
 import argparse
-import copy
 import json
 import os.path as osp
 import statistics
@@ -27,10 +27,15 @@ import sys
 
 import torch
 
-sys.path.insert(0, osp.dirname(osp.abspath(__file__)))
-sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+sys.path.insert(0, osp.dirname(osp.dirname(osp.dirname(osp.abspath(
+    __file__)))))
 
-import benchmark as bench  # noqa: E402
+from projects.MonoDGP.monodgp.analysis.benchmark import (  # noqa: E402
+    BenchmarkSettings, environment, measure_latency)
+from projects.MonoDGP.monodgp.analysis.device_check import (  # noqa: E402
+    compare_outputs, train_iterations)
+from projects.MonoDGP.monodgp.analysis.model_calls import (  # noqa: E402
+    build_model, load_config)
 
 DEFAULT_CONFIG = 'projects/MonoDGP/configs/monodgp_kitti.py'
 EXIT_NO_CUDA = 2
@@ -51,72 +56,9 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-class KernelCalls:
-    """Counts calls of mmcv's compiled deformable-attention function."""
-
-    def __enter__(self):
-        from mmcv.ops import multi_scale_deform_attn as msda
-        self._cls = msda.MultiScaleDeformableAttnFunction
-        self._forward = self._cls.forward
-        self.count = 0
-
-        def counted(ctx, *args, **kwargs):
-            self.count += 1
-            return self._forward(ctx, *args, **kwargs)
-
-        self._cls.forward = staticmethod(counted)
-        return self
-
-    def __exit__(self, *exc):
-        self._cls.forward = staticmethod(self._forward)
-        return False
-
-
-def compare_outputs(model, device, shape, seed=0):
-    """Max |diff| and max relative diff of every network output, CPU vs
-    ``device``, for the same weights and image.
-
-    Returns:
-        tuple: (list of per-output dicts, kernel call count on ``device``).
-    """
-    reference = copy.deepcopy(model).cpu().eval()
-    model.eval()
-    inputs, samples = bench.make_batch(1, shape, 0, 'cpu', seed)
-    with torch.no_grad():
-        expected = bench._tensors(
-            bench.network_forward(reference, inputs, samples))
-        inputs_dev = dict(imgs=inputs['imgs'].to(device))
-        samples_dev = [s.to(device) for s in samples]
-        with KernelCalls() as calls:
-            actual = bench._tensors(
-                bench.network_forward(model, inputs_dev, samples_dev))
-    rows = []
-    for i, (exp, act) in enumerate(zip(expected, actual)):
-        diff = (act.cpu().double() - exp.double()).abs()
-        scale = exp.double().abs().max().clamp(min=1e-12)
-        rows.append(
-            dict(output=i, shape=list(exp.shape),
-                 max_abs=float(diff.max()) if diff.numel() else 0.,
-                 max_rel=float(diff.max() / scale) if diff.numel() else 0.,
-                 finite=bool(torch.isfinite(act).all())))
-    return rows, calls.count
-
-
-def train_iterations(model, cfg, device, shape, iters, batch):
-    """Losses of ``iters`` training steps on random ground truth."""
-    model.train()
-    optim_wrapper = bench.build_optim_wrapper(model, cfg)
-    losses = []
-    for step in range(iters):
-        inputs, samples = bench.make_batch(batch, shape, 4, device, step)
-        losses.append(
-            float(bench.train_step(model, optim_wrapper, inputs, samples)))
-    return losses
-
-
-def benchmark_args(args):
-    """The options ``tools/benchmark.py``'s helpers read, at batch 1."""
-    return argparse.Namespace(
+def benchmark_settings(args) -> BenchmarkSettings:
+    """The latency measurement of ``args``, at batch 1."""
+    return BenchmarkSettings(
         batch=1, shape=tuple(args.shape), device=args.device, seed=0,
         runs=args.runs, warmup=args.warmup, cfg_options=args.cfg_options)
 
@@ -128,14 +70,14 @@ def main(argv=None) -> dict:
               f'{torch.__version__}; nothing checked', file=sys.stderr)
         sys.exit(EXIT_NO_CUDA)
     shape = tuple(args.shape)
-    cfg = bench.load_config(args.config, args.cfg_options)
-    model = bench.build_model(cfg, args.device)
+    cfg = load_config(args.config, args.cfg_options)
+    model = build_model(cfg, args.device)
     rows, kernel_calls = compare_outputs(model, args.device, shape)
     losses = train_iterations(model, cfg, args.device, shape,
                               args.train_iters, args.train_batch)
-    opts = benchmark_args(args)
-    times, _ = bench.measure_latency(model, opts)
-    env = bench.environment(opts)
+    opts = benchmark_settings(args)
+    times, _ = measure_latency(model, opts)
+    env = environment(opts)
     result = dict(
         device=env.get('gpu', env['machine']), environment=env,
         config=args.config, shape=list(shape),

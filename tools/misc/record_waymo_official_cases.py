@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Record the official Waymo op's outputs on the test probe sets.
 
-    python tools/record_waymo_official_cases.py --waymo-venv-python PATH
+    python tools/misc/record_waymo_official_cases.py --waymo-venv-python PATH
         [--out-dir tests/data/waymo]
 
 Writes ``official_op_cases.npz`` (inputs) and ``official_op_cases.json``
@@ -13,7 +13,8 @@ import argparse
 import os.path as osp
 import sys
 
-sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+sys.path.insert(0, osp.dirname(osp.dirname(osp.dirname(osp.abspath(
+    __file__)))))
 
 
 def parse_args(argv=None):

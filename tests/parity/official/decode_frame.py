@@ -6,8 +6,9 @@ inference on one KITTI folder, with perturbed official weights.
 
 ``KITTI_ROOT`` has ``ImageSets/{train,val}.txt`` and ``training/``. The
 official model (``build()`` of the harness) gets the seeded noise of
-``tools/compare_official_outputs.py`` on every weight, so that a wrong
-mapping of a head shows; then two bias shifts make the decoding's
+``projects/MonoDGP/monodgp/analysis/official_outputs.py`` (the golden files of
+``tools/analysis_tools/compare_official_outputs.py``) on every weight, so that
+a wrong mapping of a head shows; then two bias shifts make the decoding's
 thresholds matter on this one frame (both are weights like any other: the
 plugin gets them through the checkpoint converter):
 
@@ -56,12 +57,15 @@ MIN_SIZE = 0.3
 
 
 def _perturb(model, seed: int) -> None:
+    # by its file path: this venv has no mmdet, which the plugin package's
+    # __init__ imports (the module itself needs torch only)
     spec = importlib.util.spec_from_file_location(
-        'compare_official_outputs',
-        osp.join(PLUGIN_ROOT, 'tools', 'compare_official_outputs.py'))
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
-    tool._perturb_official(model, seed)
+        'monodgp_official_outputs',
+        osp.join(PLUGIN_ROOT, 'projects', 'MonoDGP', 'monodgp', 'analysis',
+                 'official_outputs.py'))
+    official_outputs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(official_outputs)
+    official_outputs.perturb_official(model, seed)
 
 
 def _logit(prob: float) -> float:

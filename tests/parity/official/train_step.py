@@ -13,8 +13,9 @@ and ``obj_region`` (384, 1280) bool. The targets are encoded here as the
 official ``KITTI_Dataset.__getitem__`` encodes them (then filtered as
 ``Trainer.prepare_targets`` does), with the official ``angle2class``.
 
-WEIGHTS: a golden file of ``tools/compare_official_outputs.py``; its
-``state_dict`` is loaded. Dropout is switched off.
+WEIGHTS: a golden file of
+``tools/analysis_tools/compare_official_outputs.py``; its ``state_dict`` is
+loaded. Dropout is switched off.
 
 OUT (``torch.save``): ``losses`` (the weighted terms of ``SetCriterion``),
 ``grads`` and ``after`` (per parameter name, every name of a shared

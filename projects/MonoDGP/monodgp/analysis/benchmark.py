@@ -1,0 +1,603 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Cost of monocular 3D detectors: parameters, MACs, latency, training step.
+
+Each config's model is built with its pretrained weights off
+(:func:`.model_calls.load_config`) and fed a synthetic batch
+(:mod:`.synthetic_batch`); the data preprocessor is not timed (the tensor
+is already normalised). :func:`benchmark_config` measures, per config:
+
+* ``params_total`` / ``params_trainable``: ``nn.Parameter`` elements, each
+  shared parameter once.
+* ``macs_g``: mmengine's ``FlopAnalyzer`` (fvcore rules; one multiply-add is
+  one "flop") of the inference network (``mode='tensor'`` path), counting
+  convolutions, linear layers and every matmul / bmm / einsum (so attention
+  ``QK^T`` and ``AV``), batch / group / layer norm, upsampling, and
+  ``grid_sampler`` as 4 per output element (the CPU fallback of mmcv's
+  deformable attention, which MonoDGP's models are switched to while
+  counting: the counters cannot trace its faster sparse CPU sampler, which
+  computes the same values); ``aten::baddbmm`` (``nn.MultiheadAttention``'s
+  masked ``QK^T``) is added as a bmm and
+  ``aten::scaled_dot_product_attention`` (its fused path) as its two
+  matmuls. Skipped ops (listed under
+  ``macs_skipped_ops``, counted per call) include mmcv's compiled
+  deformable conv (its MACs are missing: SMOKE/MonoFlex's DLA neck),
+  softmax, activations, pooling and element-wise arithmetic.
+  ``macs_g_by_operator`` / ``macs_g_by_module`` split the total.
+  ``flops_g = 2 * macs_g``. ``macs_g_torch`` is a cross-check with
+  ``torch.utils.flop_counter`` (convolutions and matmuls only; it skips
+  ``grid_sample`` and the norms silently). MACs are not latency: latency is
+  measured.
+* ``latency_*_s``: ``model.predict`` in eval mode under ``torch.no_grad``
+  after warm-up runs; CUDA is synchronised around each run.
+* ``train_step_median_s``: forward + loss + backward + optimizer step of the
+  config's ``optim_wrapper``, per training batch size (``train_steps``
+  holds every batch; a batch whose memory would not fit is skipped).
+* ``peak_mem_mb``: inference peak, measured first. CPU: resident-set peak
+  above the level before the runs (sampled every 2 ms); CUDA:
+  ``max_memory_allocated`` above the allocation before the runs. The
+  training steps record theirs in ``train_steps``.
+* ``backends``: inference latency of every backend of
+  :data:`BACKENDS` asked for (MonoDGP configs): ``torch``
+  (``model.predict``, fp32), ``torch-bf16`` (the same with
+  ``model.inference_precision='bf16'``), ``onnxruntime`` / ``openvino``
+  (the model exported to ONNX in float32, one session run plus the numpy
+  decoding of ``deployment.decode_detections``), ``openvino-bf16`` (the
+  same graph in OpenVINO's bfloat16). The top-level ``latency_*`` keys are
+  the first backend's.
+
+:func:`official_latency` times the official MonoDGP code with its
+``official_cpu_harness.py latency`` in its own venv, with the same threads,
+runs and warm-up (its input is the same 384x1280 KITTI-shaped batch of 1;
+its time is the raw forward, the plugin's includes the decoding).
+"""
+import contextlib
+import dataclasses
+import gc
+import glob
+import json
+import math
+import os
+import os.path as osp
+import platform
+import statistics
+import subprocess
+import tempfile
+import threading
+import time
+import warnings
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+import psutil
+import torch
+
+from .machine import cpu_model
+from .model_calls import (MONOFLEX_NOTE, TensorForward, build_model,
+                          build_optim_wrapper, count_params, load_config,
+                          monoflex_head, predict, train_step)
+from .synthetic_batch import camera, make_batch
+
+__all__ = [
+    'BACKENDS', 'OFFICIAL_SHAPE', 'BenchmarkSettings', 'expand_configs',
+    'PeakMemory', 'time_calls', 'measure_latency', 'backend_runner',
+    'measure_training', 'count_macs', 'count_macs_torch', 'profile',
+    'benchmark_config', 'official_latency', 'environment'
+]
+
+#: what runs inference: torch fp32, torch bf16 autocast, exported graphs
+BACKENDS = ('torch', 'torch-bf16', 'onnxruntime', 'openvino', 'openvino-bf16')
+#: the only input the official harness times (batch 1, KITTI-shaped)
+OFFICIAL_SHAPE = (384, 1280)
+
+
+@dataclasses.dataclass
+class BenchmarkSettings:
+    """What :func:`benchmark_config` and its steps measure, and how.
+
+    Attributes:
+        device (str): ``'cpu'`` or ``'cuda'``.
+        shape (tuple[int]): Network input ``(h, w)``.
+        batch (int): Inference batch size.
+        threads (int, optional): Torch intra-op threads of the exported
+            graphs' sessions (and of the official code); None: torch's.
+        runs (int): Timed inference runs.
+        warmup (int): Untimed runs before timing.
+        train_batch (Sequence[int]): Batch sizes of the training step.
+        train_runs (int): Timed training steps per batch (after 1 warm).
+        num_gts (int): Ground-truth objects per training image.
+        no_train (bool): Skip the training step.
+        no_flops (bool): Skip the MAC counts.
+        profile (str, optional): Folder of the profiler tables.
+        seed (int): Seed of the weights and the synthetic batches.
+        cfg_options (Sequence[str]): ``KEY=VALUE`` config overrides.
+        backend (Sequence[str]): Backends of :data:`BACKENDS` to time.
+        official (str, optional): ``OFFICIAL_DIR`` of the official code.
+        official_harness (str, optional): Its ``official_cpu_harness.py``.
+    """
+    device: str = 'cpu'
+    shape: Tuple[int, int] = (384, 1280)
+    batch: int = 1
+    threads: Optional[int] = None
+    runs: int = 20
+    warmup: int = 3
+    train_batch: Sequence[int] = (2, 8)
+    train_runs: int = 3
+    num_gts: int = 4
+    no_train: bool = False
+    no_flops: bool = False
+    profile: Optional[str] = None
+    seed: int = 0
+    cfg_options: Sequence[str] = ()
+    backend: Sequence[str] = ('torch', )
+    official: Optional[str] = None
+    official_harness: Optional[str] = None
+
+    @classmethod
+    def from_namespace(cls, namespace) -> 'BenchmarkSettings':
+        """The settings of the same-named attributes of ``namespace`` (an
+        ``argparse.Namespace``); the others keep their defaults."""
+        return cls(
+            **{
+                field.name: getattr(namespace, field.name)
+                for field in dataclasses.fields(cls)
+                if hasattr(namespace, field.name)
+            })
+
+
+def expand_configs(paths):
+    """Config files of ``paths``; a folder gives its non-``_base_`` files."""
+    found = []
+    for path in paths:
+        if osp.isdir(path):
+            files = glob.glob(osp.join(path, '**', '*.py'), recursive=True)
+            found += sorted(f for f in files if '_base_' not in f.split(os.sep)
+                            and not osp.basename(f).startswith('_'))
+        else:
+            found.append(path)
+    return found
+
+
+def _sync(device):
+    if device == 'cuda':
+        torch.cuda.synchronize()
+
+
+class PeakMemory:
+    """Peak memory above the level at entry (MiB) of a ``with`` block.
+
+    CPU: resident set size of this process sampled by a thread every
+    ``interval`` s; CUDA: ``torch.cuda.max_memory_allocated``.
+    """
+
+    def __init__(self, device, interval=0.002):
+        self.device = device
+        self.interval = interval
+        self.peak_mb = None
+
+    def __enter__(self):
+        gc.collect()
+        if self.device == 'cuda':
+            torch.cuda.synchronize()
+            torch.cuda.reset_peak_memory_stats()
+            self._base = torch.cuda.memory_allocated()
+            return self
+        self._proc = psutil.Process()
+        self._base = self._peak = self._proc.memory_info().rss
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+        self._thread.start()
+        return self
+
+    def _sample(self):
+        while not self._stop.is_set():
+            self._peak = max(self._peak, self._proc.memory_info().rss)
+            time.sleep(self.interval)
+
+    def __exit__(self, *exc):
+        if self.device == 'cuda':
+            torch.cuda.synchronize()
+            peak = torch.cuda.max_memory_allocated()
+        else:
+            self._stop.set()
+            self._thread.join()
+            peak = max(self._peak, self._proc.memory_info().rss)
+        self.peak_mb = (peak - self._base) / 2**20
+        return False
+
+
+def time_calls(fn, runs, warmup, device):
+    """Seconds of each of ``runs`` calls of ``fn`` after ``warmup`` calls."""
+    for _ in range(warmup):
+        fn()
+        _sync(device)
+    times = []
+    for _ in range(runs):
+        _sync(device)
+        start = time.perf_counter()
+        fn()
+        _sync(device)
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def measure_latency(model, settings, backend='torch', cfg=None):
+    """Inference latencies (s) and peak memory (MiB) of ``backend``."""
+    inputs, samples = make_batch(settings.batch, settings.shape, 0,
+                                 settings.device, settings.seed)
+    model.eval()
+    with tempfile.TemporaryDirectory() as tmp, \
+            backend_runner(model, backend, settings, cfg, inputs, samples,
+                           tmp) as run:
+        with PeakMemory(settings.device) as mem:
+            times = time_calls(run, settings.runs, settings.warmup,
+                               settings.device)
+    return times, mem.peak_mb
+
+
+def _require_monodgp(model, backend):
+    if not hasattr(model, 'inference_precision'):
+        raise ValueError(f'--backend {backend} needs a MonoDGP config')
+
+
+@contextlib.contextmanager
+def backend_runner(model, backend, settings, cfg, inputs, samples, workdir):
+    """A no-argument callable that runs one inference with ``backend``.
+
+    ``torch-bf16`` switches ``model.inference_precision`` for the block;
+    ``onnxruntime`` / ``openvino`` export the model into ``workdir`` and
+    time a session run plus the numpy decoding of every image.
+    """
+    from ..precision import BF16
+    if backend == 'torch':
+        yield lambda: _no_grad_predict(model, inputs, samples)
+        return
+    _require_monodgp(model, backend)
+    if backend == 'torch-bf16':
+        saved = model.inference_precision
+        model.inference_precision = BF16
+        try:
+            yield lambda: _no_grad_predict(model, inputs, samples)
+        finally:
+            model.inference_precision = saved
+        return
+    if settings.device != 'cpu':
+        raise ValueError(f'--backend {backend} runs on the CPU only')
+    yield _runtime_runner(model, backend, settings, cfg, inputs, workdir)
+
+
+def _no_grad_predict(model, inputs, samples):
+    with torch.no_grad():
+        return predict(model, inputs, samples)
+
+
+def _runtime_runner(model, backend, settings, cfg, inputs, workdir):
+    """Session run + numpy decoding of the exported ``model``."""
+    from ..deployment import (DecodeSettings, decode_detections, export_onnx,
+                              open_session)
+    shape = tuple(settings.shape)
+    path = export_onnx(
+        model,
+        osp.join(workdir, f'{backend}.onnx'),
+        shape,
+        batch=settings.batch)
+    session = open_session(backend, path, settings.threads)
+    cam2img = np.repeat(
+        camera(shape)[None].astype(np.float32), settings.batch, 0)
+    feeds = dict(
+        img=inputs['imgs'].cpu().numpy(),
+        cam2img=cam2img,
+        ori_shape=np.array([shape] * settings.batch, np.float32))
+    decode_settings = DecodeSettings.from_model_cfg(cfg.model)
+
+    def run():
+        outs = session.run(feeds)
+        return [
+            decode_detections({
+                k: v[i]
+                for k, v in outs.items()
+            }, cam2img[i], shape, shape, decode_settings)
+            for i in range(settings.batch)
+        ]
+
+    return run
+
+
+def _fits(device, estimate_mb):
+    """Whether ``estimate_mb`` more MiB are likely to fit on ``device``."""
+    if device == 'cuda':
+        free, _ = torch.cuda.mem_get_info()
+        return estimate_mb * 2**20 < 0.9 * free
+    return estimate_mb * 2**20 < 0.8 * psutil.virtual_memory().available
+
+
+def measure_training(model, cfg, settings):
+    """Training-step time and peak memory per batch size.
+
+    A batch is skipped where the previous batch's peak, scaled linearly,
+    would not fit; an out-of-memory error is recorded, not raised.
+    """
+    results = {}
+    optim_wrapper = build_optim_wrapper(model, cfg)
+    model.train()
+    last = None  # (batch, peak_mb)
+    for batch in settings.train_batch:
+        if last and not _fits(settings.device, last[1] * batch / last[0]):
+            results[batch] = dict(skipped='estimated memory does not fit')
+            continue
+        inputs, samples = make_batch(batch, settings.shape, settings.num_gts,
+                                     settings.device, settings.seed)
+        try:
+            with PeakMemory(settings.device) as mem:
+                times = time_calls(
+                    lambda: train_step(model, optim_wrapper, inputs, samples),
+                    settings.train_runs, 1, settings.device)
+        except (torch.cuda.OutOfMemoryError, MemoryError) as err:
+            results[batch] = dict(skipped=f'out of memory: {err}'[:200])
+            break
+        finally:
+            optim_wrapper.zero_grad()
+        results[batch] = dict(
+            median_s=statistics.median(times),
+            min_s=min(times),
+            max_s=max(times),
+            runs=len(times),
+            peak_mem_mb=mem.peak_mb)
+        last = (batch, mem.peak_mb)
+    model.eval()
+    return results
+
+
+def _baddbmm_macs(inputs, outputs):
+    """MACs of ``baddbmm(input, batch1, batch2)``: those of the bmm."""
+    from mmengine.analysis.jit_handles import get_shape
+    batch, rows, inner = get_shape(inputs[1])
+    return batch * rows * inner * get_shape(inputs[2])[-1]
+
+
+def _sdpa_macs(inputs, outputs):
+    """MACs of ``scaled_dot_product_attention(q, k, v)``: QK^T and AV."""
+    from mmengine.analysis.jit_handles import get_shape
+    *lead, queries, dim = get_shape(inputs[0])
+    keys, value_dim = get_shape(inputs[2])[-2:]
+    return math.prod(lead) * queries * keys * (dim + value_dim)
+
+
+def count_macs(model, settings):
+    """MACs of one inference forward with mmengine and torch counters.
+
+    Deformable attention runs on mmcv's grid_sample fallback while
+    counting: the tracer behind the counters cannot see inside the sparse
+    CPU sampler (a custom autograd function); the fallback computes the
+    same values with ops they count, so MACs do not depend on the sampler.
+    """
+    from ..layers import use_cpu_sampler
+    with use_cpu_sampler(model, 'grid_sample'):
+        return _count_macs(model, settings)
+
+
+def _count_macs(model, settings):
+    from mmengine.analysis import FlopAnalyzer
+    inputs, samples = make_batch(settings.batch, settings.shape, 0,
+                                 settings.device, settings.seed)
+    model.eval()
+    wrapper = TensorForward(model, samples)
+    macs_torch = count_macs_torch(wrapper, inputs['imgs'])
+    try:
+        return _mmengine_macs(
+            FlopAnalyzer(wrapper, (inputs['imgs'], )), macs_torch)
+    except Exception as err:  # noqa: BLE001 - a trace failure, say which
+        # e.g. mmdet3d's MonoFlex head builds numpy arrays from traced
+        # shapes; torch's counter needs no trace
+        return dict(
+            macs_g=None,
+            flops_g=None,
+            macs_g_torch=macs_torch,
+            macs_error=f'{type(err).__name__}: {err}')
+
+
+def _mmengine_macs(analyzer, macs_torch):
+    """Totals of an mmengine ``FlopAnalyzer`` (run here)."""
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        # nn.MultiheadAttention's QK^T when it has a mask
+        analyzer.set_op_handle('aten::baddbmm', _baddbmm_macs)
+        # nn.MultiheadAttention's fused path (need_weights=False)
+        analyzer.set_op_handle('aten::scaled_dot_product_attention',
+                               _sdpa_macs)
+        analyzer.unsupported_ops_warnings(False)
+        analyzer.uncalled_modules_warnings(False)
+        analyzer.tracer_warnings('none')
+        total = analyzer.total()
+        by_op = analyzer.by_operator()
+        skipped = dict(analyzer.unsupported_ops())
+        by_module = {
+            name[len('model.'):]: analyzer.by_module()[name]
+            for name in analyzer.by_module()
+            if name.count('.') == 1 and name.startswith('model.')
+        }
+    return dict(
+        macs_g=total / 1e9,
+        flops_g=2 * total / 1e9,
+        macs_g_torch=macs_torch,
+        macs_g_by_operator={
+            k: v / 1e9
+            for k, v in sorted(by_op.items())
+        },
+        macs_g_by_module={
+            k: v / 1e9
+            for k, v in by_module.items()
+        },
+        macs_skipped_ops=skipped)
+
+
+def count_macs_torch(wrapper, imgs):
+    """MACs (G) by ``torch.utils.flop_counter`` (convolutions, matmuls).
+
+    Runs with autograd on: the counter's module tracker fails under
+    ``no_grad`` on parameter views (``Expected gradient function``).
+    """
+    from torch.utils.flop_counter import FlopCounterMode
+    counter = FlopCounterMode(display=False)
+    with counter:
+        wrapper(imgs)
+    return counter.get_total_flops() / 2e9
+
+
+def profile(model, cfg, settings, name):
+    """Write profiler tables of one inference and one training step."""
+    from torch.profiler import ProfilerActivity
+    from torch.profiler import profile as torch_profile
+    os.makedirs(settings.profile, exist_ok=True)
+    activities = [ProfilerActivity.CPU]
+    if settings.device == 'cuda':
+        activities.append(ProfilerActivity.CUDA)
+    sort = 'self_cuda_time_total' if settings.device == 'cuda' else \
+        'self_cpu_time_total'
+    inputs, samples = make_batch(settings.batch, settings.shape, 0,
+                                 settings.device, settings.seed)
+    model.eval()
+    with torch.no_grad():
+        predict(model, inputs, samples)  # warm
+        with torch_profile(activities=activities, record_shapes=True) as prof:
+            predict(model, inputs, samples)
+            _sync(settings.device)
+    paths = [_write_profile(prof, sort, settings.profile, name, 'inference')]
+    if not settings.no_train:
+        batch = settings.train_batch[0] if settings.train_batch else 2
+        optim_wrapper = build_optim_wrapper(model, cfg)
+        inputs, samples = make_batch(batch, settings.shape, settings.num_gts,
+                                     settings.device, settings.seed)
+        model.train()
+        train_step(model, optim_wrapper, inputs, samples)  # warm
+        with torch_profile(activities=activities, record_shapes=True) as prof:
+            train_step(model, optim_wrapper, inputs, samples)
+            _sync(settings.device)
+        optim_wrapper.zero_grad()
+        model.eval()
+        paths.append(
+            _write_profile(prof, sort, settings.profile, name,
+                           f'train_bs{batch}'))
+    return paths
+
+
+def _write_profile(prof, sort, folder, name, tag):
+    """Two tables: by operator, and by operator and input shapes."""
+    path = osp.join(folder, f'{name}_{tag}.txt')
+    averages = prof.key_averages()
+    with open(path, 'w') as f:
+        f.write(f'# {name} {tag}: top operators by {sort}\n\n')
+        f.write(averages.table(sort_by=sort, row_limit=30))
+        f.write('\n\n# by operator and input shapes\n\n')
+        f.write(
+            prof.key_averages(group_by_input_shape=True).table(
+                sort_by=sort,
+                row_limit=30,
+                max_name_column_width=40,
+                max_shapes_column_width=80))
+    return path
+
+
+def benchmark_config(path, settings):
+    """Every measurement of one config, as a JSON-ready dict."""
+    cfg = load_config(path, settings.cfg_options)
+    model = build_model(cfg, settings.device, settings.seed)
+    total, trainable = count_params(model)
+    result = dict(config=path, params_total=total, params_trainable=trainable)
+    if monoflex_head(model) is not None:
+        result['note'] = MONOFLEX_NOTE
+    # first: the later phases raise the resident set the peak is taken above
+    result['backends'] = {}
+    for backend in settings.backend:
+        times, peak = measure_latency(model, settings, backend, cfg)
+        result['backends'][backend] = dict(
+            latency_median_s=statistics.median(times),
+            latency_min_s=min(times),
+            latency_max_s=max(times),
+            latency_runs=len(times),
+            peak_mem_mb=peak)
+    result.update(result['backends'][settings.backend[0]])
+    if not settings.no_flops:
+        result.update(count_macs(model, settings))
+    result['train_step_median_s'] = None
+    if not settings.no_train and settings.train_batch:
+        steps = measure_training(model, cfg, settings)
+        result['train_steps'] = {str(b): v for b, v in steps.items()}
+        first = steps.get(settings.train_batch[0], {})
+        result['train_step_median_s'] = first.get('median_s')
+    if settings.profile:
+        name = osp.splitext(osp.basename(path))[0]
+        result['profile_files'] = profile(model, cfg, settings, name)
+    del model
+    gc.collect()
+    return result
+
+
+def official_latency(settings):
+    """The official model's latency, timed by its harness in its venv.
+
+    Runs ``official_cpu_harness.py latency`` (``OFFICIAL_DIR/venv``'s
+    Python, ``OFFICIAL_DIR/MonoDGP``) with this run's threads, runs and
+    warm-up, and reads the JSON it writes.
+
+    Returns:
+        dict: ``latency_median_s`` / ``min`` / ``max``, ``latency_runs``,
+        ``threads``, ``torch`` (the official venv's) and the harness path.
+
+    Raises:
+        ValueError: If the official folder, its venv or the harness is
+            missing, or the shape is not the harness's 384x1280.
+    """
+    root = settings.official
+    python = osp.join(root, 'venv', 'bin', 'python')
+    if not root or not osp.isfile(python):
+        raise ValueError('--official needs OFFICIAL_DIR with venv/bin/python '
+                         f'and MonoDGP/ (got {root!r})')
+    if not osp.isfile(settings.official_harness):
+        raise ValueError(
+            f'official harness {settings.official_harness!r} does '
+            'not exist (--official-harness)')
+    if tuple(settings.shape) != OFFICIAL_SHAPE or settings.batch != 1:
+        raise ValueError('--official times batch 1 at 384x1280 only')
+    threads = settings.threads or torch.get_num_threads()
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, OFFICIAL_DIR=root, MONODGP_RESULTS=tmp)
+        subprocess.run([
+            python, settings.official_harness, 'latency', '--runs',
+            str(settings.runs), '--warmup',
+            str(settings.warmup), '--threads',
+            str(threads)
+        ],
+                       check=True,
+                       env=env,
+                       stdout=subprocess.DEVNULL)
+        with open(osp.join(tmp, 'latency.json')) as f:
+            data = json.load(f)
+    timed = data['by_threads'][str(threads)]
+    return dict(
+        latency_median_s=timed['median_s'],
+        latency_min_s=timed['min_s'],
+        latency_max_s=timed['max_s'],
+        latency_runs=len(timed['times_s']),
+        threads=threads,
+        torch=data['_env']['torch'],
+        harness=settings.official_harness)
+
+
+def environment(settings):
+    """Machine and software facts the numbers depend on."""
+    env = dict(
+        torch=torch.__version__,
+        python=platform.python_version(),
+        machine=cpu_model(),
+        cpu_count=os.cpu_count(),
+        threads=torch.get_num_threads(),
+        load_avg_1m=os.getloadavg()[0],
+        device=settings.device,
+        shape=list(settings.shape),
+        batch=settings.batch,
+        runs=settings.runs,
+        warmup=settings.warmup,
+        cfg_options=list(settings.cfg_options))
+    if settings.device == 'cuda':
+        env['gpu'] = torch.cuda.get_device_name()
+    return env
