@@ -7,14 +7,16 @@ optional packages of ``requirements/deploy.txt`` and skip without them;
 the numpy decoding and the export checks run everywhere.
 """
 import os.path as osp
+import re
 
 import numpy as np
 import pytest
 import torch
 from mmdet3d.registry import MODELS
 
-from model_utils import load_tool, model_cfg, set_scope
-from projects.MonoDGP.monodgp.apis import cli, init_model
+from model_utils import model_cfg, run_tool_script, set_scope
+from projects.MonoDGP.monodgp.apis import (cli, infer_and_save, init_model,
+                                           init_runtime_model, load_cam2img)
 from projects.MonoDGP.monodgp.deployment import (
     OUTPUT_NAMES, BackendUnavailableError, DecodeSettings, ExportShapeError,
     backend_available, decode_detections, example_inputs, export_onnx,
@@ -146,29 +148,21 @@ def test_runtime_equals_torch(exported, backend):
                                atol=LOGIT_BOX_ATOL, err_msg='log sigma')
 
 
-def _infer(exported, out, *args):
-    tool = load_tool('infer')
-    result = {}
-
-    def main(argv):
-        result.update(tool.main(argv))
-
-    status = cli.run_tool(main, [
-        IMAGE, '--calib', CALIB, '--config', CONFIG, '--out-dir', str(out),
-        '--score-thr', '0', *args, '--cfg-options', *OPTIONS
-    ])
-    assert status == 0
-    return result
+def _infer(model, out):
+    """What ``tools/infer.py`` runs: the real KITTI frame, threshold 0."""
+    return infer_and_save(model, IMAGE, load_cam2img(CALIB), str(out), CALIB)
 
 
 @pytest.mark.parametrize('backend', RUNTIMES)
-def test_infer_tool_backend_equals_torch(exported, backend, tmp_path):
-    """``tools/infer.py --backend`` on the real KITTI frame: the same
-    detections, in the same order, as the torch model."""
-    ref = _infer(exported, tmp_path / 'torch', '--checkpoint',
-                 exported['ckpt'])
-    got = _infer(exported, tmp_path / backend, '--checkpoint',
-                 exported['onnx'], '--backend', backend)
+def test_infer_backend_equals_torch(exported, backend, tmp_path):
+    """``tools/infer.py --backend``'s model on the real KITTI frame: the
+    same detections, in the same order, as the torch model."""
+    ref = _infer(
+        init_model(CONFIG, exported['ckpt'], 'cpu', _options(), 0.0),
+        tmp_path / 'torch')
+    got = _infer(
+        init_runtime_model(CONFIG, exported['onnx'], backend, _options(),
+                           0.0), tmp_path / backend)
     ref_3d, got_3d = (r['sample'].pred_instances_3d for r in (ref, got))
     assert len(got_3d) == len(ref_3d) == 50  # threshold 0: the top-k
     torch.testing.assert_close(got_3d.labels_3d, ref_3d.labels_3d)
@@ -187,26 +181,33 @@ def test_infer_tool_backend_equals_torch(exported, backend, tmp_path):
         assert a[0] == b[0]
         np.testing.assert_allclose(
             np.float64(a[1:]), np.float64(b[1:]), rtol=1e-3, atol=0.011)
+    # the tool runs that model: it writes the same file
+    proc = run_tool_script(
+        'infer.py', IMAGE, '--calib', CALIB, '--config', CONFIG, '--out-dir',
+        tmp_path / 'tool', '--checkpoint', exported['onnx'], '--backend',
+        backend, '--score-thr', '0', '--cfg-options', *OPTIONS)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert (tmp_path / 'tool' / '000007.txt').read_text() == \
+        (tmp_path / backend / '000007.txt').read_text()
 
 
 @pytest.mark.parametrize('backend', RUNTIMES)
-def test_infer_tool_refuses_another_input_size(exported, backend, tmp_path,
-                                               capsys):
-    tool = load_tool('infer')
-    status = cli.run_tool(tool.main, [
-        IMAGE, '--calib', CALIB, '--config', CONFIG, '--out-dir',
-        str(tmp_path), '--checkpoint', exported['onnx'], '--backend',
-        backend, '--cfg-options', OPTIONS[0]
-    ])
-    assert status == cli.EXIT_BAD_INPUT
-    assert 'export with --shape 384 1280' in capsys.readouterr().err
+def test_infer_tool_refuses_another_input_size(exported, backend, tmp_path):
+    proc = run_tool_script(
+        'infer.py', IMAGE, '--calib', CALIB, '--config', CONFIG, '--out-dir',
+        tmp_path, '--checkpoint', exported['onnx'], '--backend', backend,
+        '--cfg-options', OPTIONS[0])
+    assert proc.returncode == cli.EXIT_BAD_INPUT
+    assert 'export with --shape 384 1280' in proc.stderr
 
 
-def test_export_tool_verify(exported, tmp_path, capsys):
+def test_export_tool_verify(exported, tmp_path):
     pytest.importorskip('onnxruntime')
-    tool = load_tool('deployment/export_onnx')
-    out = tool.main([CONFIG, exported['ckpt'], str(tmp_path / 'm.onnx'),
-                     '--verify', '--cfg-options', *OPTIONS])
-    assert out['shape'] == INPUT_SHAPE
-    assert max(out['max_abs_diff'].values()) < 1e-3
-    assert 'max |onnxruntime - torch|' in capsys.readouterr().out
+    proc = run_tool_script('deployment/export_onnx.py', CONFIG,
+                           exported['ckpt'], tmp_path / 'm.onnx', '--verify',
+                           '--cfg-options', *OPTIONS)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert f'(input {INPUT_SHAPE[0]}x{INPUT_SHAPE[1]},' in proc.stdout
+    diffs = re.findall(r'max \|onnxruntime - torch\| = (\S+)$', proc.stdout,
+                       re.M)
+    assert diffs and max(map(float, diffs)) < 1e-3

@@ -29,7 +29,9 @@ import pytest
 import torch
 from torch import nn
 
-from model_utils import load_tool, make_demo_set
+from model_utils import make_demo_set
+from projects.MonoDGP.monodgp.apis import runner_builder
+from projects.MonoDGP.monodgp.apis.tool_configs import cfg_for_training
 
 WORLD_SIZE = 2
 NUM_GTS = (3, 1)
@@ -159,10 +161,10 @@ def test_ddp_matches_single_process(tmp_path):
 @pytest.mark.parametrize('impl', ['torch', 'mmcv'])
 def test_sync_bn_option_sets_cfg(impl):
     # Runner.wrap_model converts BN with cfg.sync_bn when distributed
-    train = load_tool('train')
-    cfg = train.build_cfg(train.parse_args([CONFIG, '--sync-bn', impl]))
+    from mmengine.config import Config
+    cfg = cfg_for_training(Config.fromfile(CONFIG), sync_bn=impl)
     assert cfg.sync_bn == impl
-    cfg = train.build_cfg(train.parse_args([CONFIG]))
+    cfg = cfg_for_training(Config.fromfile(CONFIG))
     assert cfg.get('sync_bn') is None
 
 
@@ -191,29 +193,28 @@ def test_dist_train_script_reaches_train_py():
 
 
 def test_setup_cpu_distributed_without_cuda(monkeypatch):
-    runner_utils = load_tool('runner_utils')
-    monkeypatch.setattr(runner_utils.torch.cuda, 'is_available',
+    monkeypatch.setattr(runner_builder.torch.cuda, 'is_available',
                         lambda: False)
-    monkeypatch.setattr(runner_utils.torch_dist, 'is_initialized',
+    monkeypatch.setattr(runner_builder.torch_dist, 'is_initialized',
                         lambda: True)
     from mmengine.config import Config
     cfg = Config(dict(launcher='none'))
-    runner_utils.setup_cpu_distributed(cfg)
+    runner_builder.setup_cpu_distributed(cfg)
     assert 'model_wrapper_cfg' not in cfg and 'env_cfg' not in cfg
     cfg = Config(dict(launcher='pytorch',
                       env_cfg=dict(dist_cfg=dict(backend='nccl'))))
-    runner_utils.setup_cpu_distributed(cfg)
+    runner_builder.setup_cpu_distributed(cfg)
     assert cfg.env_cfg.dist_cfg.backend == 'gloo'
     assert cfg.model_wrapper_cfg.type == 'MMDistributedDataParallel'
     assert cfg.model_wrapper_cfg.device_ids is None
     cfg = Config(dict(launcher='pytorch'))  # no env_cfg at all
-    runner_utils.setup_cpu_distributed(cfg)
+    runner_builder.setup_cpu_distributed(cfg)
     assert cfg.env_cfg.dist_cfg.backend == 'gloo'
     # an explicit CPU backend and wrapper are kept
     cfg = Config(dict(launcher='pytorch',
                       env_cfg=dict(dist_cfg=dict(backend='mpi')),
                       model_wrapper_cfg=dict(type='MyWrapper')))
-    runner_utils.setup_cpu_distributed(cfg)
+    runner_builder.setup_cpu_distributed(cfg)
     assert cfg.env_cfg.dist_cfg.backend == 'mpi'
     assert cfg.model_wrapper_cfg == dict(type='MyWrapper', device_ids=None)
 

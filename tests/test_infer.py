@@ -8,6 +8,7 @@ PNG with the KITTI 000007 calibration.
 """
 import math
 import os.path as osp
+import re
 import shutil
 
 import cv2
@@ -19,9 +20,9 @@ from mmdet3d.structures.bbox_3d import points_cam2img
 from mmengine.config import Config
 from mmengine.structures import InstanceData
 
-from model_utils import load_tool
+from model_utils import run_tool_script
 from projects.MonoDGP.monodgp.apis import (CalibError, cam2img_from_numbers,
-                                           cli, draw_image_boxes, init_model,
+                                           draw_image_boxes, init_model,
                                            kitti_result_lines, load_cam2img,
                                            parse_calib_file, result_protocol,
                                            write_kitti_result)
@@ -52,11 +53,6 @@ CLASSES = ('Pedestrian', 'Cyclist', 'Car')
 
 
 @pytest.fixture(scope='module')
-def tool():
-    return load_tool('infer')
-
-
-@pytest.fixture(scope='module')
 def workdir(tmp_path_factory):
     """Checkpoint of a random model, a street-like image and its calib."""
     root = tmp_path_factory.mktemp('infer')
@@ -73,19 +69,21 @@ def workdir(tmp_path_factory):
     return root
 
 
-def run_tool(tool, workdir, out, *extra, image=None, calib=None,
+def run_tool(workdir, out, *extra, image=None, calib=None,
              checkpoint=None, small=True):
-    """Run ``tools/infer.py`` as its command line does; return its exit
-    status."""
+    """Run ``tools/infer.py`` as its command line does.
+
+    Returns:
+        subprocess.CompletedProcess: Its exit status and output.
+    """
     image = image or str(workdir / '000007.png')
     calib_args = ['--calib', calib or str(workdir / 'calib.txt')]
     if extra and extra[0] == '--calib-matrix':
         calib_args = []
-    return cli.run_tool(tool.main, [
-        image, *calib_args, '--config', CONFIG, '--checkpoint',
-        checkpoint or str(workdir / 'r18.pth'), '--out-dir', str(out),
-        *extra, *(SMALL_ARGS if small else [])
-    ])
+    return run_tool_script(
+        'infer.py', image, *calib_args, '--config', CONFIG, '--checkpoint',
+        checkpoint or str(workdir / 'r18.pth'), '--out-dir', out, *extra,
+        *(SMALL_ARGS if small else []))
 
 
 def read_result(path):
@@ -133,13 +131,16 @@ def test_calib_formats_agree(tmp_path):
     np.testing.assert_allclose(parse_calib_file(str(p2_file)), expected)
 
 
-def test_calib_cli_matrix(tool):
-    args = tool.parse_args([
-        'x.png', '--calib-matrix', *map(str, KITTI_P2[:3].reshape(-1)),
-        '--checkpoint', 'c.pth', '--out-dir', 'o'
-    ])
-    np.testing.assert_allclose(
-        load_cam2img(args.calib, args.calib_matrix), KITTI_P2)
+def test_calib_cli_matrix(workdir, tmp_path):
+    """``--calib-matrix`` numbers give the lines of the same ``--calib``
+    file."""
+    by_matrix, by_file = tmp_path / 'matrix', tmp_path / 'file'
+    proc = run_tool(workdir, by_matrix, '--calib-matrix',
+                    *map(str, KITTI_P2[:3].reshape(-1)), '--score-thr', '0')
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert run_tool(workdir, by_file, '--score-thr', '0').returncode == 0
+    lines = (by_matrix / '000007.txt').read_text()
+    assert lines and lines == (by_file / '000007.txt').read_text()
 
 
 @pytest.mark.parametrize('text, reason', [
@@ -162,68 +163,72 @@ def test_malformed_calib_names_file(tmp_path, text, reason):
     assert str(path) in str(err.value)
 
 
-def test_missing_calib_and_cli_errors(tool, workdir, tmp_path, capsys):
+def test_missing_calib_and_cli_errors(workdir, tmp_path):
     missing = str(tmp_path / 'nope.txt')
     with pytest.raises(CalibError, match='does not exist'):
         parse_calib_file(missing)
     with pytest.raises(CalibError, match='--calib-matrix'):
         cam2img_from_numbers([1, 2, 3], '--calib-matrix')
-    assert run_tool(tool, workdir, tmp_path / 'o', calib=missing) == 2
-    assert missing in capsys.readouterr().err
+    proc = run_tool(workdir, tmp_path / 'o', calib=missing)
+    assert proc.returncode == 2 and missing in proc.stderr
 
 
-def test_bad_image_names_file(tool, workdir, tmp_path, capsys):
+def test_bad_image_names_file(workdir, tmp_path):
     missing = str(tmp_path / 'missing.png')
-    assert run_tool(tool, workdir, tmp_path / 'o', image=missing) == 2
-    assert missing in capsys.readouterr().err
+    proc = run_tool(workdir, tmp_path / 'o', image=missing)
+    assert proc.returncode == 2 and missing in proc.stderr
     corrupt = tmp_path / 'corrupt.png'
     corrupt.write_bytes(b'\x89PNG\r\n\x1a\n not really')
-    assert run_tool(tool, workdir, tmp_path / 'o', image=str(corrupt)) == 2
-    assert str(corrupt) in capsys.readouterr().err
+    proc = run_tool(workdir, tmp_path / 'o', image=str(corrupt))
+    assert proc.returncode == 2 and str(corrupt) in proc.stderr
 
 
-def test_image_that_does_not_fit_the_calib(tool, workdir, tmp_path, capsys):
+def test_image_that_does_not_fit_the_calib(workdir, tmp_path):
     # KITTI's principal point (609.6, 172.9) far outside a 100x30 image
     small = tmp_path / 'small.png'
     cv2.imwrite(str(small), np.zeros((30, 100, 3), np.uint8))
-    assert run_tool(tool, workdir, tmp_path / 'o', image=str(small)) == 2
-    err = capsys.readouterr().err.strip()
+    proc = run_tool(workdir, tmp_path / 'o', image=str(small))
+    assert proc.returncode == 2
+    err = proc.stderr.strip()
     assert len(err.splitlines()) == 1
     assert 'far outside' in err and '100x30' in err and 'calib.txt' in err
     # an image twice KITTI's size: the principal point 25 % off its centre
     big = tmp_path / 'big.png'
     cv2.imwrite(str(big), np.zeros((750, 2484, 3), np.uint8))
-    with pytest.warns(UserWarning, match=r'\(609\.6, 172\.9\).*2484x750'):
-        assert run_tool(tool, workdir, tmp_path / 'o', '--score-thr', '2',
-                        image=str(big)) == 0
+    proc = run_tool(workdir, tmp_path / 'o', '--score-thr', '2',
+                    image=str(big))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert re.search(r'UserWarning: .*\(609\.6, 172\.9\).*2484x750',
+                     proc.stderr)
 
 
-def test_checkpoint_must_fit_the_config(tool, workdir, tmp_path, capsys):
+def test_checkpoint_must_fit_the_config(workdir, tmp_path):
     # the small model's checkpoint with the full model's config, and a
     # checkpoint of another model (SMOKE-like keys)
-    assert run_tool(tool, workdir, tmp_path / 'o', small=False) == 2
-    err = capsys.readouterr().err
+    proc = run_tool(workdir, tmp_path / 'o', small=False)
+    assert proc.returncode == 2
+    err = proc.stderr
     assert 'is not a checkpoint of this model' in err
     assert 'matched by name and shape' in err
     other = tmp_path / 'smoke.pth'
     torch.save({'state_dict': {'backbone.base_layer.0.weight':
                                torch.zeros(16, 3, 7, 7)}}, str(other))
-    assert run_tool(tool, workdir, tmp_path / 'o', checkpoint=str(other)) \
-        == 2
-    assert 'smoke.pth' in capsys.readouterr().err
+    proc = run_tool(workdir, tmp_path / 'o', checkpoint=str(other))
+    assert proc.returncode == 2 and 'smoke.pth' in proc.stderr
     assert not (tmp_path / 'o').exists()
 
 
-def test_truncated_checkpoint_one_line(tool, workdir, tmp_path, capsys):
+def test_truncated_checkpoint_one_line(workdir, tmp_path):
     data = (workdir / 'r18.pth').read_bytes()
     cut = tmp_path / 'cut.pth'
     cut.write_bytes(data[:len(data) // 3])
-    assert run_tool(tool, workdir, tmp_path / 'o', checkpoint=str(cut)) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    proc = run_tool(workdir, tmp_path / 'o', checkpoint=str(cut))
+    assert proc.returncode == 2
+    err = proc.stderr.strip().splitlines()
     assert len(err) == 1 and 'cut.pth' in err[0] and 'Traceback' not in err[0]
-    with pytest.raises(Exception, match='cut.pth'):
-        run_tool(tool, workdir, tmp_path / 'o', '--debug',
-                 checkpoint=str(cut))
+    proc = run_tool(workdir, tmp_path / 'o', '--debug', checkpoint=str(cut))
+    assert proc.returncode == 1  # --debug: the traceback, not one line
+    assert 'Traceback' in proc.stderr and 'cut.pth' in proc.stderr
 
 
 # --------------------------------------------------------------- the tool
@@ -234,11 +239,11 @@ def check_pictures(out):
     assert cv2.imread(str(out / '000007_bev.png')).shape[:2] == (900, 900)
 
 
-def test_tool_writes_official_result_lines(tool, workdir, tmp_path):
+def test_tool_writes_official_result_lines(workdir, tmp_path):
     """monodgp_kitti.py scores with the official protocol: the lines are
     the official result files' (the network's alpha and 2D box)."""
     out = tmp_path / 'out'
-    assert run_tool(tool, workdir, out, '--score-thr', '0') == 0
+    assert run_tool(workdir, out, '--score-thr', '0').returncode == 0
     rows = read_result(out / '000007.txt')
     assert 0 < len(rows) <= 50
     fu, cu = KITTI_P2[0, 0], KITTI_P2[0, 2]
@@ -253,10 +258,10 @@ def test_tool_writes_official_result_lines(tool, workdir, tmp_path):
     check_pictures(out)
 
 
-def test_tool_writes_mmdet3d_result_lines(tool, workdir, tmp_path):
+def test_tool_writes_mmdet3d_result_lines(workdir, tmp_path):
     out = tmp_path / 'out'
-    assert run_tool(tool, workdir, out, '--score-thr', '0', '--cfg-options',
-                    'test_evaluator.protocol=mmdet3d') == 0
+    assert run_tool(workdir, out, '--score-thr', '0', '--cfg-options',
+                    'test_evaluator.protocol=mmdet3d').returncode == 0
     rows = read_result(out / '000007.txt')
     assert 0 < len(rows) <= 50
     for name, values in rows:
@@ -271,9 +276,9 @@ def test_tool_writes_mmdet3d_result_lines(tool, workdir, tmp_path):
         assert abs(math.remainder(delta, 2 * math.pi)) < tol
 
 
-def test_tool_no_detection(tool, workdir, tmp_path):
+def test_tool_no_detection(workdir, tmp_path):
     out = tmp_path / 'out'
-    assert run_tool(tool, workdir, out, '--score-thr', '2.0') == 0
+    assert run_tool(workdir, out, '--score-thr', '2.0').returncode == 0
     assert (out / '000007.txt').read_text() == ''
     check_pictures(out)
 

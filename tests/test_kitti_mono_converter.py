@@ -18,18 +18,18 @@ kitti_infos_mono3d.pkl>, out_dir)`` and the resulting pkl was dumped to JSON
 applied to the same frame, so comparing against it needs neither the
 mmdetection3d repository nor velodyne files at test time.
 """
-import importlib.util
 import json
 import os.path as osp
 import pickle
 import shutil
+import subprocess
+import sys
 import warnings
 
 import numpy as np
 import pytest
 from PIL import Image
 
-from projects.MonoDGP.monodgp.apis.cli import run_tool
 from projects.MonoDGP.monodgp.converters import kitti_mono
 from projects.MonoDGP.monodgp.converters.kitti_mono import (
     KittiFormatError, compute_difficulty, create_kitti_mono_infos)
@@ -380,25 +380,25 @@ def test_kitti_metric_reads_instances(tmp_path):
     assert kitti['occluded'].tolist() == [0, 0, 0, 0, -1, -1]
 
 
-def test_cli_from_other_cwd(tmp_path, monkeypatch, capsys):
+def _create_data(cwd, *args):
+    """``tools/create_data.py ARGS`` run from ``cwd``."""
+    return subprocess.run(
+        [sys.executable, osp.join(REPO_ROOT, 'tools', 'create_data.py'),
+         *map(str, args)], cwd=cwd, capture_output=True, text=True)
+
+
+def test_cli_from_other_cwd(tmp_path):
     root = _kitti_root(tmp_path)
-    spec = importlib.util.spec_from_file_location(
-        'monodgp_create_data', osp.join(REPO_ROOT, 'tools', 'create_data.py'))
-    cli = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cli)
-    monkeypatch.chdir(tmp_path)
     out = tmp_path / 'infos'
-    with pytest.warns(UserWarning):
-        cli.main([
-            'kitti', '--root-path',
-            str(root), '--out-dir',
-            str(out), '--extra-tag', 'kitti', '--workers', '1'
-        ])
+    proc = _create_data(tmp_path, 'kitti', '--root-path', root, '--out-dir',
+                        out, '--extra-tag', 'kitti', '--workers', '1')
+    assert proc.returncode == 0, proc.stderr
+    assert 'UserWarning' in proc.stderr
     assert _load(out /
                  'kitti_infos_train.pkl')['data_list'][0]['sample_idx'] == 7
     (root / LABEL).write_text('Car 0 0\n')
-    status = run_tool(
-        cli.main, ['kitti', '--root-path', str(root), '--out-dir', str(out)])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert status == 2 and len(err) == 1
+    proc = _create_data(tmp_path, 'kitti', '--root-path', root, '--out-dir',
+                        out)
+    err = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(err) == 1
     assert f'{LABEL}:1: expected 15 fields' in err[0]

@@ -11,8 +11,7 @@ import os.path as osp
 import pytest
 from mmdet3d.apis import MonoDet3DInferencer, init_model
 
-from model_utils import load_tool, make_demo_set
-from projects.MonoDGP.monodgp.apis.cli import run_tool
+from model_utils import make_demo_set, run_tool_script
 from test_checkpoint_loader import write_malicious
 
 REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
@@ -48,57 +47,52 @@ def _data_options(root):
     ]
 
 
-def _refused(capsys, status, path, marker):
-    err = capsys.readouterr().err.strip().splitlines()
-    assert status == 2
+def _refused(proc, path, marker):
+    err = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr[-3000:]
     assert len(err) == 1 and path in err[0] and 'open' in err[0], err
     assert '--trust-checkpoint' in err[0]
     assert not marker.exists()
 
 
-def test_test_tool(tmp_path, capsys, bad, demo_root):
+def test_test_tool(tmp_path, bad, demo_root):
     path, marker = bad
-    status = run_tool(load_tool('test').main, [
-        DEMO_CONFIG, path, '--work-dir', str(tmp_path / 'w'),
-        '--cfg-options', *_data_options(demo_root)
-    ])
-    _refused(capsys, status, path, marker)
+    proc = run_tool_script('test.py', DEMO_CONFIG, path, '--work-dir',
+                           tmp_path / 'w', '--cfg-options',
+                           *_data_options(demo_root))
+    _refused(proc, path, marker)
 
 
-def test_train_tool_load_from(tmp_path, capsys, bad, demo_root):
+def test_train_tool_load_from(tmp_path, bad, demo_root):
     path, marker = bad
-    status = run_tool(load_tool('train').main, [
-        DEMO_CONFIG, '--work-dir', str(tmp_path / 'w'), '--cfg-options',
-        f'load_from={path}', *_data_options(demo_root)
-    ])
-    _refused(capsys, status, path, marker)
+    proc = run_tool_script('train.py', DEMO_CONFIG, '--work-dir',
+                           tmp_path / 'w', '--cfg-options',
+                           f'load_from={path}', *_data_options(demo_root))
+    _refused(proc, path, marker)
 
 
-def test_train_tool_resume(tmp_path, capsys, bad, demo_root):
+def test_train_tool_resume(tmp_path, bad, demo_root):
     path, marker = bad
-    status = run_tool(load_tool('train').main, [
-        DEMO_CONFIG, '--work-dir', str(tmp_path / 'w'), '--resume', path,
-        '--cfg-options', *_data_options(demo_root)
-    ])
-    _refused(capsys, status, path, marker)
+    proc = run_tool_script('train.py', DEMO_CONFIG, '--work-dir',
+                           tmp_path / 'w', '--resume', path, '--cfg-options',
+                           *_data_options(demo_root))
+    _refused(proc, path, marker)
 
 
-def test_infer_tool(tmp_path, capsys, bad):
+def test_infer_tool(tmp_path, bad):
     path, marker = bad
-    status = run_tool(load_tool('infer').main, [
-        osp.join(KITTI_FRAME, 'image_2', '000007.png'), '--calib',
-        osp.join(KITTI_FRAME, 'calib', '000007.txt'), '--config', DEMO_CONFIG,
-        '--checkpoint', path, '--out-dir', str(tmp_path / 'o')
-    ])
-    _refused(capsys, status, path, marker)
+    proc = run_tool_script(
+        'infer.py', osp.join(KITTI_FRAME, 'image_2', '000007.png'),
+        '--calib', osp.join(KITTI_FRAME, 'calib', '000007.txt'), '--config',
+        DEMO_CONFIG, '--checkpoint', path, '--out-dir', tmp_path / 'o')
+    _refused(proc, path, marker)
 
 
-def test_official_converter(tmp_path, capsys, bad):
+def test_official_converter(tmp_path, bad):
     path, marker = bad
-    status = run_tool(
-        load_tool('convert_official_checkpoint').main,
-        [path, str(tmp_path / 'out.pth')])
-    _refused(capsys, status, path, marker)
+    proc = run_tool_script('model_converters/convert_official_checkpoint.py',
+                           path, tmp_path / 'out.pth')
+    _refused(proc, path, marker)
     assert not (tmp_path / 'out.pth').exists()
 
 

@@ -6,7 +6,6 @@ official ``model.state_dict()`` of PuFanqi23/MonoDGP ``aa059a1``, one
 ``key<TAB>shape<TAB>dtype`` line per tensor after a ``#`` header).
 """
 import ast
-import importlib.util
 import math
 import os.path as osp
 import re
@@ -20,12 +19,12 @@ from mmdet3d.registry import MODELS
 from mmengine.runner.checkpoint import load_checkpoint
 
 from projects.MonoDGP.monodgp import official_checkpoint as oc
-from projects.MonoDGP.monodgp.apis.cli import run_tool
 from tests.model_utils import model_cfg, set_scope
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
 SPEC_TSV = osp.join(REPO_ROOT, 'tests', 'data', 'official_state_dict.tsv')
-TOOL = osp.join(REPO_ROOT, 'tools', 'convert_official_checkpoint.py')
+TOOL = osp.join(REPO_ROOT, 'tools', 'model_converters',
+                'convert_official_checkpoint.py')
 DTYPES = {
     'float32': torch.float32,
     'float16': torch.float16,
@@ -393,13 +392,13 @@ def test_cli_writes_a_strictly_loadable_checkpoint(tmp_path, model, official,
     assert len(meta['dropped_official_keys']) == 27 + 48
 
 
-def test_cli_reports_errors(tmp_path, capsys):
+def test_cli_reports_errors(tmp_path):
     src = tmp_path / 'bad.pth'
     torch.save({'model_state': {'foo.bar': torch.zeros(1)}}, src)
-    spec = importlib.util.spec_from_file_location('convert_tool', TOOL)
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
-    assert run_tool(tool.main, [str(src), str(tmp_path / 'out.pth')]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    proc = subprocess.run(
+        [sys.executable, TOOL, str(src), str(tmp_path / 'out.pth')],
+        capture_output=True, text=True)
+    assert proc.returncode == 2
+    err = proc.stderr.strip().splitlines()
     assert len(err) == 1 and "'foo.bar'" in err[0]
     assert not (tmp_path / 'out.pth').exists()

@@ -6,8 +6,8 @@ P2 parsed from the written calib file) instead of calling the generator's
 own helpers.
 """
 import hashlib
-import importlib.util
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -15,8 +15,11 @@ import cv2
 import numpy as np
 import pytest
 
+from model_utils import run_tool_script
+from projects.MonoDGP.monodgp.converters import synthetic_kitti as sk
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
-CLI_PATH = REPO_ROOT / 'tools' / 'create_demo_data.py'
+TOOL = 'dataset_converters/create_demo_data.py'
 
 WIDTH, HEIGHT = 1242, 375
 KITTI_P2 = np.array([[721.5377, 0, 609.5593, 44.85728],
@@ -32,29 +35,14 @@ BBOX_TOLERANCE_PX = 0.02
 ALPHA_TOLERANCE = 0.0051
 
 
-def _load_cli():
-    """Loads tools/create_demo_data.py (it loads the generator module)."""
-    spec = importlib.util.spec_from_file_location('create_demo_data',
-                                                  CLI_PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules['create_demo_data'] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-cli = _load_cli()
-sk = cli.synthetic_kitti
-
-
 def _generate(out_dir, seed=0, workers=1, num_train=NUM_TRAIN,
               num_val=NUM_VAL, num_test=NUM_TEST):
     """Runs the CLI without conversion and returns the output path."""
-    status = cli.main([
-        '--out-dir', str(out_dir), '--num-train', str(num_train),
-        '--num-val', str(num_val), '--num-test', str(num_test), '--seed',
-        str(seed), '--workers', str(workers), '--no-convert'
-    ])
-    assert status == 0
+    proc = run_tool_script(TOOL, '--out-dir', out_dir, '--num-train',
+                           num_train, '--num-val', num_val, '--num-test',
+                           num_test, '--seed', seed, '--workers', workers,
+                           '--no-convert')
+    assert proc.returncode == 0, proc.stderr
     return Path(out_dir)
 
 
@@ -355,12 +343,22 @@ def test_different_seed_differs(dataset, tmp_path):
             assert a[name] == b[name], name
 
 
-def test_convert_reports_missing_converter(monkeypatch, tmp_path, capsys):
-    # A None entry makes any import below the package fail fast.
-    monkeypatch.setitem(sys.modules, 'projects.MonoDGP.monodgp', None)
-    # also when an earlier test imported the converter already
-    monkeypatch.setitem(sys.modules,
-                        'projects.MonoDGP.monodgp.converters.kitti_mono',
-                        None)
-    assert cli.convert(tmp_path) is False
-    assert 'converter could not be imported' in capsys.readouterr().err
+#: Runs the tool as ``__main__`` in a Python where the plugin package and
+#: its info converter cannot be imported (as without mmdet3d installed).
+NO_CONVERTER = """
+import runpy, sys
+sys.modules['projects.MonoDGP.monodgp'] = None
+sys.modules['projects.MonoDGP.monodgp.converters.kitti_mono'] = None
+sys.argv = sys.argv[1:]
+runpy.run_path(sys.argv[0], run_name='__main__')
+"""
+
+
+def test_convert_reports_missing_converter(tmp_path):
+    tool = REPO_ROOT / 'tools' / TOOL
+    proc = subprocess.run(
+        [sys.executable, '-c', NO_CONVERTER, str(tool), '--out-dir',
+         str(tmp_path), '--num-train', '1', '--num-val', '0', '--num-test',
+         '0'], cwd=REPO_ROOT, capture_output=True, text=True)
+    assert proc.returncode == 2, proc.stderr
+    assert 'converter could not be imported' in proc.stderr

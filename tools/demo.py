@@ -16,13 +16,13 @@ import sys
 
 sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
 
-import torch  # noqa: E402
 from mmengine.config import Config, DictAction  # noqa: E402
-from mmengine.utils import digit_version  # noqa: E402
 
 from projects.MonoDGP.monodgp import MonoDGPRunner  # noqa: E402
 from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
     add_debug_argument, run_tool)
+from projects.MonoDGP.monodgp.apis.tool_configs import (  # noqa: E402
+    cfg_for_demo, fused_adamw_on_cpu)
 
 DEMO_CONFIG = 'projects/MonoDGP/configs/monodgp_demo.py'
 METRIC_PREFIX = 'Kitti metric/pred_instances_3d/KITTI/'
@@ -62,36 +62,11 @@ def ensure_demo_data(data_root: str) -> None:
     create_kitti_mono_infos(data_root, data_root, workers=2)
 
 
-def fused_adamw_on_cpu() -> bool:
-    """Whether torch has the fused AdamW kernel for CPU tensors (2.4+)."""
-    return digit_version(torch.__version__) >= digit_version('2.4.0')
-
-
 def build_cfg(args) -> Config:
-    cfg = Config.fromfile(args.config)
-    optimizer = cfg.optim_wrapper.optimizer
-    if optimizer.type == 'AdamW' and fused_adamw_on_cpu():
-        # one kernel instead of a loop over ~330 tensors: ~30 ms of a
-        # ~1 s CPU step (the config itself stays valid for torch < 2.4)
-        optimizer.setdefault('fused', True)
-    root = args.data_root.rstrip('/') + '/'
-    for loader in ('train_dataloader', 'test_dataloader'):
-        cfg[loader].dataset.data_root = root
-    cfg.test_evaluator.ann_file = root + 'kitti_infos_val.pkl'
-    cfg.default_hooks.visualization = dict(
-        type='Det3DVisualizationHook', draw=True, vis_task='mono_det',
-        interval=args.vis_interval, score_thr=0.0, test_out_dir='demo_vis')
-    # (the model's own class-probability threshold decides what is drawn)
-    # the final test evaluates the same last weights; a validation after
-    # the last epoch (mmengine always runs one) would repeat it (and
-    # mmdet3d 1.4's hook crashes in validation on a frame without
-    # predictions: add_image(None))
-    cfg.val_cfg = cfg.val_dataloader = cfg.val_evaluator = None
-    cfg.default_hooks.checkpoint.save_best = None
-    if args.cfg_options:
-        cfg.merge_from_dict(args.cfg_options)
-    cfg.work_dir = args.work_dir
-    return cfg
+    """The demo config with the command-line switches applied."""
+    return cfg_for_demo(Config.fromfile(args.config), args.data_root,
+                        args.work_dir, args.vis_interval,
+                        fused_adamw_on_cpu(), args.cfg_options)
 
 
 def format_table(metrics: dict) -> str:

@@ -9,7 +9,6 @@
 Bad input (config, checkpoint, data) ends with one line and exit status 2.
 """
 import argparse
-import logging
 import os
 import os.path as osp
 import sys
@@ -18,14 +17,14 @@ import sys
 # be importable even without an installed copy
 sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
 
-import torch  # noqa: E402
 from mmengine.config import Config, DictAction  # noqa: E402
-from mmengine.logging import print_log  # noqa: E402
 
 from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
     add_debug_argument, run_tool)
-from projects.MonoDGP.monodgp.errors import InputError  # noqa: E402
-from tools.runner_utils import build_runner, load_cfg  # noqa: E402
+from projects.MonoDGP.monodgp.apis.runner_builder import (  # noqa: E402
+    build_runner, load_cfg)
+from projects.MonoDGP.monodgp.apis.tool_configs import (  # noqa: E402
+    cfg_for_training)
 
 
 def parse_args(argv=None):
@@ -64,38 +63,8 @@ def parse_args(argv=None):
 
 def build_cfg(args) -> Config:
     """The config with the command-line switches applied."""
-    cfg = load_cfg(args)
-    if args.amp and not torch.cuda.is_available():
-        raise InputError(
-            '--amp needs a CUDA device: mmengine 0.10\'s AmpOptimWrapper has '
-            'no CPU path')
-    if args.amp:
-        optim_type = cfg.optim_wrapper.get('type', 'OptimWrapper')
-        if optim_type == 'AmpOptimWrapper':
-            print_log('AMP training is already enabled in your config.',
-                      logger='current', level=logging.WARNING)
-        else:
-            assert optim_type == 'OptimWrapper', (
-                '`--amp` is only supported with `OptimWrapper`, got '
-                f'{optim_type}.')
-            cfg.optim_wrapper.type = 'AmpOptimWrapper'
-            cfg.optim_wrapper.loss_scale = 'dynamic'
-    if args.sync_bn != 'none':
-        cfg.sync_bn = args.sync_bn
-    if args.auto_scale_lr:
-        if not ('auto_scale_lr' in cfg and 'base_batch_size'
-                in cfg.auto_scale_lr):
-            raise RuntimeError('Can not find "auto_scale_lr" or '
-                               '"auto_scale_lr.base_batch_size" in your '
-                               'configuration file.')
-        cfg.auto_scale_lr.enable = True
-    if args.resume == 'auto':
-        cfg.resume = True
-        cfg.load_from = None
-    elif args.resume is not None:
-        cfg.resume = True
-        cfg.load_from = args.resume
-    return cfg
+    return cfg_for_training(load_cfg(args), args.amp, args.sync_bn,
+                            args.auto_scale_lr, args.resume)
 
 
 def main(argv=None):

@@ -21,7 +21,7 @@ import pytest
 import torch
 from PIL import Image
 
-from model_utils import REPO, load_tool
+from model_utils import REPO, run_tool_script
 from projects.MonoDGP.monodgp.converters.kitti_mono import \
     create_kitti_mono_infos
 from projects.MonoDGP.monodgp.official_checkpoint import (convert_state_dict,
@@ -94,17 +94,16 @@ def decoded(official, tmp_path_factory):
                                model.state_dict())
         }, ckpt)
     submission = tmp / 'submission'
-    load_tool('test').main([
-        CONFIG,
-        str(ckpt), '--work-dir',
-        str(tmp / 'work'), '--format-only', '--submission-dir',
-        str(submission), '--cfg-options', 'model.backbone.init_cfg=None',
+    proc = run_tool_script(
+        'test.py', CONFIG, ckpt, '--work-dir', tmp / 'work', '--format-only',
+        '--submission-dir', submission, '--cfg-options',
+        'model.backbone.init_cfg=None',
         f'test_dataloader.dataset.data_root={root}/',
         'test_dataloader.dataset.ann_file=kitti_infos_val.pkl',
         'test_dataloader.num_workers=0',
         'test_dataloader.persistent_workers=False',
-        f'test_evaluator.ann_file={root}/kitti_infos_val.pkl'
-    ])
+        f'test_evaluator.ann_file={root}/kitti_infos_val.pkl')
+    assert proc.returncode == 0, proc.stderr[-3000:]
     return dict(
         official=read_lines(out / 'outputs' / 'monodgp' / 'outputs' /
                             'data' / f'{FRAME}.txt'),

@@ -3,7 +3,8 @@
 
 Example (from the repository root, nothing needs to be installed)::
 
-    python tools/create_demo_data.py --out-dir data/demo_kitti
+    python tools/dataset_converters/create_demo_data.py \\
+        --out-dir data/demo_kitti
 
 renders ``--num-train`` + ``--num-val`` labelled frames into
 ``training/`` plus a small unlabelled ``testing/`` split, writes
@@ -18,7 +19,7 @@ import time
 from pathlib import Path
 from types import ModuleType
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 

@@ -3,8 +3,8 @@
 
 Usage (from anywhere)::
 
-    python tools/convert_official_checkpoint.py checkpoint_best.pth \\
-        work_dirs/monodgp_official.pth
+    python tools/model_converters/convert_official_checkpoint.py \\
+        checkpoint_best.pth work_dirs/monodgp_official.pth
 
 The output ``{'meta': ..., 'state_dict': ...}`` loads with
 ``mmengine.runner.load_checkpoint(model, OUT, strict=True)`` (or
@@ -17,7 +17,7 @@ import importlib
 import os.path as osp
 import sys
 
-REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
+REPO_ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 CONVERTER = 'projects.MonoDGP.monodgp.official_checkpoint'
 
 

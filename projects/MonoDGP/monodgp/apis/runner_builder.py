@@ -1,6 +1,6 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Config loading and runner building shared by tools/train.py and
-tools/test.py (mmdet3d's tools repeat this code in each script).
+"""Config loading and runner building of ``tools/train.py`` and
+``tools/test.py`` (mmdet3d's tools repeat this code in each script).
 
 Both tools build ``MonoDGPRunner`` (weights-only checkpoints) for every
 config that does not name its own ``runner_type``, the peer models' too."""
@@ -68,7 +68,7 @@ def setup_cpu_distributed(cfg: Config) -> None:
 
 def build_runner(cfg: Config):
     """``MonoDGPRunner``, or the config's ``runner_type``."""
-    from projects.MonoDGP.monodgp import MonoDGPRunner
+    from .. import MonoDGPRunner
     setup_cpu_distributed(cfg)
     if 'runner_type' not in cfg:
         return MonoDGPRunner.from_cfg(cfg)
