@@ -5,6 +5,7 @@ import copy
 import math
 import os
 import os.path as osp
+import re
 import shutil
 import subprocess
 import sys
@@ -27,6 +28,8 @@ REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 KITTI_000007 = osp.join(REPO, 'tests', 'data', 'kitti_000007')
 KITTI_CONFIG = osp.join(REPO, 'projects', 'MonoDGP', 'configs',
                         'monodgp_kitti.py')
+#: The first line of a warning Python prints: ``file:line: Category: msg``.
+WARNING_RECORD = re.compile(r'^\S.*:\d+: \w*Warning: ')
 #: Train-pipeline steps that draw random numbers -> arguments that turn them
 #: off (the photometric distortion always fires: it is left out).
 NO_AUGMENTATION = dict(
@@ -46,6 +49,23 @@ def run_tool_script(path, *args, timeout=None, **kwargs):
     return subprocess.run(
         [sys.executable, osp.join(REPO, 'tools', path), *map(str, args)],
         cwd=REPO, capture_output=True, text=True, timeout=timeout, **kwargs)
+
+
+def stderr_lines(stderr):
+    """The lines of a tool's stderr without Python's warning records (the
+    ``file:line: SomeWarning: ...`` line and its indented source line),
+    which the installed packages may add at import."""
+    lines, skip_source = [], False
+    for line in stderr.strip().splitlines():
+        if WARNING_RECORD.match(line):
+            skip_source = True
+            continue
+        if skip_source and line.startswith('  '):
+            skip_source = False
+            continue
+        skip_source = False
+        lines.append(line)
+    return lines
 
 
 def official_waymo_python():

@@ -20,7 +20,7 @@ from mmdet3d.structures.bbox_3d import points_cam2img
 from mmengine.config import Config
 from mmengine.structures import InstanceData
 
-from model_utils import run_tool_script
+from model_utils import run_tool_script, stderr_lines
 from projects.MonoDGP.monodgp.apis import (CalibError, cam2img_from_numbers,
                                            draw_image_boxes, init_model,
                                            kitti_result_lines, load_cam2img,
@@ -189,8 +189,8 @@ def test_image_that_does_not_fit_the_calib(workdir, tmp_path):
     cv2.imwrite(str(small), np.zeros((30, 100, 3), np.uint8))
     proc = run_tool(workdir, tmp_path / 'o', image=str(small))
     assert proc.returncode == 2
-    err = proc.stderr.strip()
-    assert len(err.splitlines()) == 1
+    assert len(stderr_lines(proc.stderr)) == 1
+    err = proc.stderr
     assert 'far outside' in err and '100x30' in err and 'calib.txt' in err
     # an image twice KITTI's size: the principal point 25 % off its centre
     big = tmp_path / 'big.png'
@@ -224,7 +224,7 @@ def test_truncated_checkpoint_one_line(workdir, tmp_path):
     cut.write_bytes(data[:len(data) // 3])
     proc = run_tool(workdir, tmp_path / 'o', checkpoint=str(cut))
     assert proc.returncode == 2
-    err = proc.stderr.strip().splitlines()
+    err = stderr_lines(proc.stderr)
     assert len(err) == 1 and 'cut.pth' in err[0] and 'Traceback' not in err[0]
     proc = run_tool(workdir, tmp_path / 'o', '--debug', checkpoint=str(cut))
     assert proc.returncode == 1  # --debug: the traceback, not one line

@@ -30,6 +30,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from model_utils import stderr_lines
 from projects.MonoDGP.monodgp.converters import kitti_mono
 from projects.MonoDGP.monodgp.converters.kitti_mono import (
     KittiFormatError, compute_difficulty, create_kitti_mono_infos)
@@ -399,6 +400,6 @@ def test_cli_from_other_cwd(tmp_path):
     (root / LABEL).write_text('Car 0 0\n')
     proc = _create_data(tmp_path, 'kitti', '--root-path', root, '--out-dir',
                         out)
-    err = proc.stderr.strip().splitlines()
+    err = stderr_lines(proc.stderr)
     assert proc.returncode == 2 and len(err) == 1
     assert f'{LABEL}:1: expected 15 fields' in err[0]

@@ -11,7 +11,7 @@ import os.path as osp
 import pytest
 from mmdet3d.apis import MonoDet3DInferencer, init_model
 
-from model_utils import make_demo_set, run_tool_script
+from model_utils import make_demo_set, run_tool_script, stderr_lines
 from test_checkpoint_loader import write_malicious
 
 REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
@@ -48,7 +48,7 @@ def _data_options(root):
 
 
 def _refused(proc, path, marker):
-    err = proc.stderr.strip().splitlines()
+    err = stderr_lines(proc.stderr)
     assert proc.returncode == 2, proc.stderr[-3000:]
     assert len(err) == 1 and path in err[0] and 'open' in err[0], err
     assert '--trust-checkpoint' in err[0]

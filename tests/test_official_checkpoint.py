@@ -19,7 +19,7 @@ from mmdet3d.registry import MODELS
 from mmengine.runner.checkpoint import load_checkpoint
 
 from projects.MonoDGP.monodgp import official_checkpoint as oc
-from tests.model_utils import model_cfg, set_scope
+from tests.model_utils import model_cfg, set_scope, stderr_lines
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
 SPEC_TSV = osp.join(REPO_ROOT, 'tests', 'data', 'official_state_dict.tsv')
@@ -399,6 +399,6 @@ def test_cli_reports_errors(tmp_path):
         [sys.executable, TOOL, str(src), str(tmp_path / 'out.pth')],
         capture_output=True, text=True)
     assert proc.returncode == 2
-    err = proc.stderr.strip().splitlines()
+    err = stderr_lines(proc.stderr)
     assert len(err) == 1 and "'foo.bar'" in err[0]
     assert not (tmp_path / 'out.pth').exists()

@@ -7,7 +7,7 @@ import pytest
 import torch
 from mmengine.config import Config
 
-from model_utils import run_tool_script
+from model_utils import run_tool_script, stderr_lines
 from projects.MonoDGP.monodgp.apis.cli import error_line
 from projects.MonoDGP.monodgp.apis.tool_configs import (cfg_for_testing,
                                                         empty_pictures_note)
@@ -20,7 +20,7 @@ SMOKE_CONFIG = osp.join(REPO, 'configs/smoke_dla34_kitti-mono3d.py')
 def one_error_line(proc):
     """The single ``error: ...`` line of a tool that exited with 2."""
     assert proc.returncode == 2, proc.stderr[-3000:]
-    err = proc.stderr.strip().splitlines()
+    err = stderr_lines(proc.stderr)
     assert len(err) == 1, err
     assert err[0].startswith('error: ')
     return err[0]
