@@ -31,7 +31,8 @@ Known mmdet3d 1.4.0 defects, left in place (this file cannot fix code):
 ``MonoFlexHead.loss`` calls ``self.loss`` instead of ``self.loss_by_feat``
 (infinite recursion) and ``MonoFlexHead.predict`` calls ``self(x)`` without
 the image metas ``forward`` needs, so ``tools/train.py`` / ``tools/test.py``
-fail with this config; ``tools/benchmark.py`` drives ``forward`` /
+fail with this config; ``tools/analysis_tools/benchmark.py``
+(``projects.MonoDGP.monodgp.analysis.model_calls``) drives ``forward`` /
 ``predict_by_feat`` / ``loss_by_feat`` directly. ``MonoFlexCoder.decode_dims``
 (linear mode) computes ``offset * mean + std``, not ``offset * std + mean``.
 The ImageNet-pretrained DLA-34 stays an ``init_cfg``.

@@ -2,7 +2,7 @@
 """CPU Waymo metric vs the official op: recorded outputs, live op, matcher.
 
 The recorded outputs (``tests/data/waymo/official_op_cases.*``, written by
-``tools/record_waymo_official_cases.py``) are checked in the default
+``tools/misc/record_waymo_official_cases.py``) are checked in the default
 suite; with a venv holding ``waymo-open-dataset`` (``WAYMO_VENV_PYTHON``,
 or ``wod-venv`` beside the checkout) the op itself is run too.
 """

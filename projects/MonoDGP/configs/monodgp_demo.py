@@ -1,11 +1,11 @@
-# MonoDGP on the bundled synthetic demo data (tools/create_demo_data.py),
-# sized to train on 2 CPU cores in about 15 minutes: the same components as
-# monodgp_kitti.py, with a 384x128 input (1280x384 official: 10x fewer
-# pixels), a half-width ResNet-18 trained from scratch (no pretrained
-# download in the demo), narrower and shallower transformers, fewer query
-# groups, no photometric distortion / Mixup3D / random crop and a short
-# cosine schedule. Numbers from this config are for the synthetic demo set
-# only.
+# MonoDGP on the bundled synthetic demo data
+# (tools/dataset_converters/create_demo_data.py), sized to train on 2 CPU
+# cores in about 15 minutes: the same components as monodgp_kitti.py, with a
+# 384x128 input (1280x384 official: 10x fewer pixels), a half-width
+# ResNet-18 trained from scratch (no pretrained download in the demo),
+# narrower and shallower transformers, fewer query groups, no photometric
+# distortion / Mixup3D / random crop and a short cosine schedule. Numbers
+# from this config are for the synthetic demo set only.
 _base_ = ['./monodgp_kitti.py']
 
 data_root = 'data/demo_kitti/'

@@ -6,8 +6,8 @@ Both are optional (``requirements/deploy.txt``); a missing one raises
 ``openvino`` run the graph in float32, what it was exported in (OpenVINO's
 CPU plugin would otherwise pick bfloat16 on CPUs with AMX / AVX512-BF16:
 its default ``INFERENCE_PRECISION_HINT`` there); ``openvino-bf16`` is that
-default, named for what it is (``tools/compare_precision.py`` measures
-what it costs).
+default, named for what it is
+(``tools/analysis_tools/compare_precision.py`` measures what it costs).
 """
 import os.path as osp
 from typing import Dict, Optional, Union
