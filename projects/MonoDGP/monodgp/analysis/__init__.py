@@ -9,6 +9,10 @@
   workaround of mmdet3d 1.4.0's broken ``MonoFlexHead``);
 - :mod:`.benchmark`: parameters, MACs, latency, training step, memory;
 - :mod:`.device_check`: CPU vs CUDA outputs and mmcv's kernel calls;
+- :mod:`.precision_diff`: what bf16 or an exported graph changes in the
+  raw outputs;
+- :mod:`.kitti_eval_benchmark`: a synthetic KITTI evaluation and timers of
+  mmdet3d's KITTI eval stages;
 - :mod:`.depth_error`: the Car AP a given depth error costs;
 - :mod:`.official_outputs`: golden files of the official code's raw
   outputs and the plugin's comparison with them;

@@ -548,11 +548,12 @@ def official_latency(settings):
             missing, or the shape is not the harness's 384x1280.
     """
     root = settings.official
-    python = osp.join(root, 'venv', 'bin', 'python')
+    python = osp.join(root or '', 'venv', 'bin', 'python')
     if not root or not osp.isfile(python):
         raise ValueError('--official needs OFFICIAL_DIR with venv/bin/python '
                          f'and MonoDGP/ (got {root!r})')
-    if not osp.isfile(settings.official_harness):
+    if not (settings.official_harness
+            and osp.isfile(settings.official_harness)):
         raise ValueError(
             f'official harness {settings.official_harness!r} does '
             'not exist (--official-harness)')
@@ -563,13 +564,9 @@ def official_latency(settings):
         env = dict(os.environ, OFFICIAL_DIR=root, MONODGP_RESULTS=tmp)
         subprocess.run([
             python, settings.official_harness, 'latency', '--runs',
-            str(settings.runs), '--warmup',
-            str(settings.warmup), '--threads',
-            str(threads)
-        ],
-                       check=True,
-                       env=env,
-                       stdout=subprocess.DEVNULL)
+            str(settings.runs), '--warmup', str(settings.warmup),
+            '--threads', str(threads)
+        ], check=True, env=env, stdout=subprocess.DEVNULL)
         with open(osp.join(tmp, 'latency.json')) as f:
             data = json.load(f)
     timed = data['by_threads'][str(threads)]

@@ -15,12 +15,12 @@ from collections import defaultdict
 
 import numpy as np
 
+from .synthetic_batch import ORI_SHAPE, P2
+
 __all__ = ['CLASSES', 'project_boxes', 'random_objects', 'make_anno',
            'synthesize', 'StageTimer']
 
-P2 = np.array([[721.5377, 0., 609.5593, 44.85728],
-               [0., 721.5377, 172.854, 0.2163791], [0., 0., 1., 0.002745884]])
-IMG_W, IMG_H = 1242, 375
+IMG_H, IMG_W = ORI_SHAPE
 CLASSES = ['Car', 'Pedestrian', 'Cyclist']
 CLASS_PROB = [0.72, 0.18, 0.10]
 # mean (l, h, w) and std per class, roughly KITTI's label statistics
@@ -55,7 +55,7 @@ def project_boxes(loc, dims, rot):
     x = loc[:, :1] + cos * dx + sin * dz
     y = loc[:, 1:2] + dims[:, 1:2] * sy
     z = loc[:, 2:] - sin * dx + cos * dz
-    pts = np.stack([x, y, z, np.ones_like(x)], -1) @ P2.T
+    pts = np.stack([x, y, z, np.ones_like(x)], -1) @ P2[:3].T
     depth = pts[..., 2]
     u = pts[..., 0] / depth
     v = pts[..., 1] / depth
