@@ -1,6 +1,9 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Inference APIs of the MonoDGP plugin (used by ``tools/infer.py``) and
-the command-line conventions of its tools (:mod:`.cli`)."""
+"""Inference APIs of the MonoDGP plugin (used by ``tools/infer.py``), the
+command-line conventions of its tools (:mod:`.cli`), and, imported where
+used, the runner building (:mod:`.runner_builder`) and config switches
+(:mod:`.tool_configs`) of ``tools/train.py``, ``tools/test.py`` and
+``tools/demo.py``."""
 from . import cli
 from .cli import EXIT_BAD_INPUT, run_tool
 from .inference import (DEFAULT_CLASSES, CalibError, ImageLoadError,
