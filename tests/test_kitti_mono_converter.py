@@ -21,6 +21,7 @@ mmdetection3d repository nor velodyne files at test time.
 import json
 import os.path as osp
 import pickle
+import re
 import shutil
 import subprocess
 import sys
@@ -394,7 +395,9 @@ def test_cli_from_other_cwd(tmp_path):
     proc = _create_data(tmp_path, 'kitti', '--root-path', root, '--out-dir',
                         out, '--extra-tag', 'kitti', '--workers', '1')
     assert proc.returncode == 0, proc.stderr
-    assert 'UserWarning' in proc.stderr
+    # the splits without an ImageSets file are skipped with a warning
+    assert re.search(r'UserWarning: .*txt not found: skipping the \w+ split',
+                     proc.stderr)
     assert _load(out /
                  'kitti_infos_train.pkl')['data_list'][0]['sample_idx'] == 7
     (root / LABEL).write_text('Car 0 0\n')
