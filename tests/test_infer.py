@@ -198,7 +198,7 @@ def test_image_that_does_not_fit_the_calib(workdir, tmp_path):
     proc = run_tool(workdir, tmp_path / 'o', '--score-thr', '2',
                     image=str(big))
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert re.search(r'UserWarning: .*\(609\.6, 172\.9\).*2484x750',
+    assert re.search(r'CalibWarning: .*\(609\.6, 172\.9\).*2484x750',
                      proc.stderr)
 
 
