@@ -26,6 +26,9 @@ def demo_root_and_checkpoint(tmp_path, num_val, num_test):
     cfg = Config.fromfile(CONFIG)
     cfg.model.backbone.update(depth=18, init_cfg=None)
     ckpt = str(tmp_path / 'random.pth')
+    # one fixed random model whatever ran before in this process: which
+    # frames get a picture depends on its boxes
+    torch.manual_seed(0)
     torch.save({'state_dict': MODELS.build(cfg.model).state_dict()}, ckpt)
     return root, ckpt
 
