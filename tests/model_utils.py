@@ -2,11 +2,13 @@
 """Shared helpers of the tests: configs, tiny synthetic batches, the real
 KITTI frame 000007."""
 import copy
-import importlib.util
 import math
 import os
 import os.path as osp
+import re
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import torch
@@ -27,6 +29,8 @@ REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 KITTI_000007 = osp.join(REPO, 'tests', 'data', 'kitti_000007')
 KITTI_CONFIG = osp.join(REPO, 'projects', 'MonoDGP', 'configs',
                         'monodgp_kitti.py')
+#: The first line of a warning Python prints: ``file:line: Category: msg``.
+WARNING_RECORD = re.compile(r'^\S.*:\d+: \w*Warning: ')
 #: Train-pipeline steps that draw random numbers -> arguments that turn them
 #: off (the photometric distortion always fires: it is left out).
 NO_AUGMENTATION = dict(
@@ -35,13 +39,34 @@ NO_AUGMENTATION = dict(
     MonoDGPAffineResize=dict(random_crop=0.0))
 
 
-def load_tool(name):
-    """``tools/<name>.py`` as a module."""
-    spec = importlib.util.spec_from_file_location(
-        f'monodgp_tool_{name}', osp.join(REPO, 'tools', f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def run_tool_script(path, *args, timeout=None, **kwargs):
+    """Run ``tools/<path>`` (e.g. ``'misc/gpu_check.py'``) with this
+    Python from the repository root, as its command line does.
+
+    Returns:
+        subprocess.CompletedProcess: With ``returncode`` and the text of
+        ``stdout`` / ``stderr``.
+    """
+    return subprocess.run(
+        [sys.executable, osp.join(REPO, 'tools', path), *map(str, args)],
+        cwd=REPO, capture_output=True, text=True, timeout=timeout, **kwargs)
+
+
+def stderr_lines(stderr):
+    """The lines of a tool's stderr without Python's warning records (the
+    ``file:line: SomeWarning: ...`` line and its indented source line),
+    which the installed packages may add at import."""
+    lines, skip_source = [], False
+    for line in stderr.strip().splitlines():
+        if WARNING_RECORD.match(line):
+            skip_source = True
+            continue
+        if skip_source and line.startswith('  '):
+            skip_source = False
+            continue
+        skip_source = False
+        lines.append(line)
+    return lines
 
 
 def official_waymo_python():

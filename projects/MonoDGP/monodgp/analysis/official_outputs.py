@@ -1,54 +1,36 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Check that the plugin, with converted official weights, reproduces the
-raw outputs of the unmodified official MonoDGP code for the same input.
+"""Golden files of the official MonoDGP code's raw outputs, and the
+plugin's comparison with them (``tools/analysis_tools/
+compare_official_outputs.py``).
 
-A "golden" file holds the official model's ``state_dict``, one input
+A golden file holds the official model's ``state_dict``, one input
 (``inputs``: ``img`` (bs, 3, H, W) already normalised, ``calib`` (bs, 3, 4)
 KITTI P2, ``img_sizes`` (bs, 2) original (W, H)) and the official raw
 ``outputs`` in eval mode; optionally ``intermediates``, the official
-tensors of every stage, for locating a divergence. Golden files are large
-(~175 MB) and derived from the official weights: keep them out of git.
+tensors of every stage, for locating a divergence; and ``meta``.
 
-Compare (plugin environment)::
-
-    python tools/compare_official_outputs.py GOLDEN [--atol 1e-4]
-
-loads ``state_dict`` through
-``projects.MonoDGP.monodgp.official_checkpoint.convert_state_dict``, runs
-``model._forward`` and ``model.forward_transformer`` in eval mode, prints the
-max abs difference of every official output (and of every stage, when the
-golden has ``intermediates``) and exits with status 1 if an output differs
-by more than ``--atol``.
-
-Write a golden file (official environment: the venv of
-``shared/tools/official_cpu_harness.py``, whose CPU patches are reused; no
-mmdet import)::
-
-    OFFICIAL_DIR=... $OFFICIAL_DIR/venv/bin/python \\
-        tools/compare_official_outputs.py --write-golden OUT \\
-        [--perturb-seed 1] [--harness .../official_cpu_harness.py]
-
-The harness's own ``golden`` section writes the official model straight
-from its initialisation: every norm is (1, 0), many biases are 0 and the
-deformable-attention weight / offset projections are 0, so a swapped norm
-or attention projection would not change the outputs. ``--perturb-seed``
-adds seeded noise to every parameter and buffer first (the LID bin values
-excepted), which makes such mapping errors visible; ``--write-golden`` also
-records the official ``intermediates``.
+:func:`write_golden` runs in the official code's venv, which has no mmdet:
+this module imports only torch at module level (the plugin side imports
+the plugin in its functions), so that it can be loaded by its file path
+there without the plugin package's ``__init__``; the plugin side imports
+``projects.MonoDGP.monodgp`` by its absolute name for the same reason.
 """
-import argparse
-import os
 import os.path as osp
 import sys
 from collections import OrderedDict
 
 import torch
 
-REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-DEFAULT_CONFIG = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs',
-                          '_base_', 'monodgp_r50.py')
-DEFAULT_HARNESS = osp.join(REPO_ROOT, '..', 'shared', 'tools',
-                           'official_cpu_harness.py')
+__all__ = ['DEFAULT_CONFIG', 'DEFAULT_ATOL', 'STAGE_ORDER', 'to_cpu',
+           'max_abs_diff', 'Recorder', 'perturb_official', 'write_golden',
+           'build_plugin_model', 'load_golden', 'make_data_samples',
+           'run_plugin', 'class_permutation', 'output_pairs', 'compare']
+
+#: the plugin model config whose weights the golden files hold
+DEFAULT_CONFIG = osp.join(
+    osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__)))), 'configs',
+    '_base_', 'monodgp_r50.py')
+#: largest difference of an output that counts as equal
 DEFAULT_ATOL = 1e-4
 
 #: Stages in forward order: official intermediate key prefixes.
@@ -57,14 +39,14 @@ STAGE_ORDER = ('backbone', 'pos', 'input_proj', 'rsh', 'encoder', 'depth',
 
 
 # --------------------------------------------------------------- utilities
-def _to_cpu(obj):
+def to_cpu(obj):
     """Detached CPU copies of every tensor in a nested structure."""
     if torch.is_tensor(obj):
         return obj.detach().cpu().clone()
     if isinstance(obj, dict):
-        return {k: _to_cpu(v) for k, v in obj.items()}
+        return {k: to_cpu(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_to_cpu(v) for v in obj]
+        return [to_cpu(v) for v in obj]
     return obj
 
 
@@ -138,7 +120,7 @@ class Recorder:
 
 
 # --------------------------------------------------- official side (writer)
-def _perturb_official(model, seed: int) -> None:
+def perturb_official(model, seed: int) -> None:
     """Add seeded noise to every parameter and buffer, in place.
 
     Norm weights stay near 1 and BN running variances positive; constant
@@ -165,8 +147,8 @@ def _perturb_official(model, seed: int) -> None:
                 t.add_(noise(t, 0.1 * std if std > 1e-8 else 0.02))
 
 
-def _official_recorder(model) -> Recorder:
-    """Hooks on the official model; keys match :func:`_plugin_recorder`."""
+def official_recorder(model) -> Recorder:
+    """Hooks on the official model; keys match :func:`plugin_recorder`."""
     rec = Recorder()
     rec.output(model.backbone[0].body, 'backbone',
                lambda out: [out[k] for k in sorted(out)])
@@ -198,7 +180,7 @@ def _official_recorder(model) -> Recorder:
 
 
 def write_golden(out_path: str, harness: str, perturb_seed=None,
-                 input_seed: int = 0) -> None:
+                 input_seed: int = 0) -> int:
     """Run the official model (in the official venv) and write a golden.
 
     Args:
@@ -207,16 +189,19 @@ def write_golden(out_path: str, harness: str, perturb_seed=None,
             installs the CPU patches; ``OFFICIAL_DIR`` must be set).
         perturb_seed (int, optional): Perturb the weights with this seed.
         input_seed (int): Seed of the random input image.
+
+    Returns:
+        int: The number of intermediate tensors written.
     """
     sys.path.insert(0, osp.dirname(osp.abspath(harness)))
     import official_cpu_harness as harness_mod  # noqa: E402
 
     _, model, _ = harness_mod.build()
     if perturb_seed is not None:
-        _perturb_official(model, perturb_seed)
+        perturb_official(model, perturb_seed)
     model.eval()
     img, calib, sizes = harness_mod.make_inputs(seed=input_seed)
-    rec = _official_recorder(model)
+    rec = official_recorder(model)
     with torch.no_grad():
         out = model(img, calib, None, sizes)
     rec.remove()
@@ -228,7 +213,7 @@ def write_golden(out_path: str, harness: str, perturb_seed=None,
                 'calib': calib,
                 'img_sizes': sizes
             },
-            'outputs': _to_cpu(out),
+            'outputs': to_cpu(out),
             'intermediates': rec.tensors,
             'meta': {
                 'perturb_seed': perturb_seed,
@@ -237,25 +222,17 @@ def write_golden(out_path: str, harness: str, perturb_seed=None,
                 'patches': list(harness_mod.PATCHES)
             }
         }, out_path)
-    print(f'golden file written: {out_path} ({len(rec.tensors)} '
-          f'intermediate tensors, perturb_seed={perturb_seed})')
+    return len(rec.tensors)
 
 
 # ------------------------------------------------------ plugin side (check)
 def build_plugin_model(config: str = DEFAULT_CONFIG):
-    """The plugin model of ``config`` with pretrained loading off."""
-    if REPO_ROOT not in sys.path:
-        sys.path.insert(0, REPO_ROOT)
+    """The plugin model of ``config`` (the converter's builder; no weights
+    are loaded)."""
     import projects.MonoDGP.monodgp  # noqa: F401
-    from mmdet3d.registry import MODELS
-    from mmengine.config import Config
-    from mmengine.registry import DefaultScope
-
-    DefaultScope.get_instance('monodgp-official-equivalence',
-                              scope_name='mmdet3d')
-    model_cfg = Config.fromfile(config).model
-    model_cfg.backbone.init_cfg = None
-    return MODELS.build(model_cfg)
+    from projects.MonoDGP.monodgp.official_checkpoint import \
+        build_plugin_model as build
+    return build(config)
 
 
 def load_golden(path: str) -> dict:
@@ -296,8 +273,8 @@ def make_data_samples(inputs: dict) -> list:
     return samples
 
 
-def _plugin_recorder(model) -> Recorder:
-    """Hooks on the plugin model; keys match :func:`_official_recorder`."""
+def plugin_recorder(model) -> Recorder:
+    """Hooks on the plugin model; keys match :func:`official_recorder`."""
     rec = Recorder()
     rec.output(model.backbone, 'backbone')
     rec.output(model.positional_encoding, 'pos', repeated=True)
@@ -348,17 +325,15 @@ def run_plugin(golden: dict, config: str = DEFAULT_CONFIG):
     samples = make_data_samples(golden['inputs'])
     with torch.no_grad():
         head_out = model._forward({'imgs': img}, samples)
-        rec = _plugin_recorder(model)
+        rec = plugin_recorder(model)
         trans_out = model.forward_transformer(model.extract_feat(img),
                                               samples)
         rec.remove()
-    return model, _to_cpu(head_out), _to_cpu(trans_out), rec.tensors
+    return model, to_cpu(head_out), to_cpu(trans_out), rec.tensors
 
 
 def class_permutation():
     """Plugin class column k = official column ``perm[k]``."""
-    if REPO_ROOT not in sys.path:
-        sys.path.insert(0, REPO_ROOT)
     from projects.MonoDGP.monodgp.official_checkpoint import \
         CLASS_PERMUTATION
     return list(CLASS_PERMUTATION)
@@ -441,65 +416,3 @@ def compare(golden: dict, config: str = DEFAULT_CONFIG,
         stages=stages,
         first_divergent_stage=first,
         ok=all(o[3] for o in outputs))
-
-
-def print_table(title: str, rows: list, atol: float, relative: bool) -> None:
-    print(f'\n{title}')
-    bound = 'atol*max(1,|ref|)' if relative else 'atol'
-    print(f'{"tensor":<34} {"max_abs_diff":>13} {"max_abs_ref":>12}  '
-          f'within {bound}={atol:g}')
-    for name, diff, ref_max, ok in rows:
-        print(f'{name:<34} {diff:>13.3e} {ref_max:>12.4g}  '
-              f'{"ok" if ok else "FAIL"}')
-
-
-def parse_args(argv=None):
-    parser = argparse.ArgumentParser(
-        description='Compare the plugin with converted official weights to '
-        'the official MonoDGP raw outputs of a golden file.')
-    parser.add_argument('golden', nargs='?', help='golden .pth to compare')
-    parser.add_argument('--atol', type=float, default=DEFAULT_ATOL)
-    parser.add_argument('--config', default=DEFAULT_CONFIG,
-                        help='plugin model config')
-    parser.add_argument(
-        '--write-golden', metavar='OUT',
-        help='run the OFFICIAL model instead (official venv) and write a '
-        'golden file with intermediates to OUT')
-    parser.add_argument('--perturb-seed', type=int, default=None,
-                        help='with --write-golden: perturb every weight')
-    parser.add_argument('--input-seed', type=int, default=0)
-    parser.add_argument(
-        '--harness',
-        default=os.environ.get('MONODGP_OFFICIAL_HARNESS', DEFAULT_HARNESS),
-        help='official_cpu_harness.py (with --write-golden)')
-    args = parser.parse_args(argv)
-    if (args.golden is None) == (args.write_golden is None):
-        parser.error('give a GOLDEN file to compare, or --write-golden OUT')
-    return args
-
-
-def main(argv=None):
-    args = parse_args(argv)
-    if args.write_golden:
-        write_golden(args.write_golden, args.harness, args.perturb_seed,
-                     args.input_seed)
-        return 0
-    golden = load_golden(args.golden)
-    meta = golden.get('meta', {})
-    print(f'golden: {args.golden} (perturb_seed='
-          f'{meta.get("perturb_seed")}, official torch '
-          f'{meta.get("torch", "?")})')
-    res = compare(golden, args.config, args.atol)
-    print_table('official outputs', res['outputs'], args.atol, False)
-    if res['stages']:
-        print_table('stages (official intermediates)', res['stages'],
-                    args.atol, True)
-        print('\nfirst divergent stage:', res['first_divergent_stage'])
-    worst = max(res['outputs'], key=lambda o: o[1])
-    print(f'\nmax abs diff over all outputs: {worst[1]:.3e} ({worst[0]}); '
-          f'{"PASS" if res["ok"] else "FAIL"} at atol={args.atol:g}')
-    return 0 if res['ok'] else 1
-
-
-if __name__ == '__main__':
-    sys.exit(main())

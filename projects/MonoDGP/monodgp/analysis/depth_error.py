@@ -1,51 +1,30 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """How much Car AP a given depth error costs, on a converted val split.
 
-    python tools/depth_error_ap.py
-        [--ann-file data/demo_kitti/kitti_infos_val.pkl]
-        [--sigmas 0.02 0.03 0.05 0.077 0.1] [--seeds 3]
-
-Takes every labelled Car of the split as a prediction, moves it along its
+Every labelled Car of the split is taken as a prediction, moved along its
 viewing ray by a factor ``exp(sigma * N(0, 1))`` (a relative depth error
-only: its projected centre, 2D box, dimensions and yaw stay exact), gives
-it a random score and evaluates as mmdet3d's ``KittiMetric`` does. Prints a
-markdown table of Car BEV / 3D AP40 moderate at IoU 0.5 and 0.7 per sigma
-(mean over seeds): the depth precision a detector needs for a target AP.
-A model's own error to compare with is the standard deviation of
+only: its projected centre, 2D box, dimensions and yaw stay exact), given
+a random score and evaluated as mmdet3d's ``KittiMetric`` does
+(:func:`depth_error_ap`): the depth precision a detector needs for a target
+AP. A model's own error to compare with is the standard deviation of
 ``log(z_pred / z_gt)`` over its matched cars.
 """
-import argparse
-import os.path as osp
-import sys
 from typing import Dict, List, Sequence
 
 import numpy as np
 
-sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
+__all__ = ['CLASSES', 'PREFIX', 'COLUMNS', 'move_along_rays',
+           'instances_as_result', 'noisy_car_predictions', 'depth_error_ap',
+           'format_table']
 
 CLASSES = ['Pedestrian', 'Cyclist', 'Car']  # mmdet3d's KITTI order
+#: ``KittiMetric`` key prefix of the Car APs
 PREFIX = 'pred_instances_3d/KITTI/Car_'
+#: (column title, key suffix) of the APs :func:`depth_error_ap` returns
 COLUMNS = (('BEV AP40 @0.5', 'BEV_AP40_moderate_loose'),
            ('3D AP40 @0.5', '3D_AP40_moderate_loose'),
            ('BEV AP40 @0.7', 'BEV_AP40_moderate_strict'),
            ('3D AP40 @0.7', '3D_AP40_moderate_strict'))
-DEFAULT_SIGMAS = (0.02, 0.03, 0.05, 0.077, 0.1)
-
-
-def parse_args(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument(
-        '--ann-file', default='data/demo_kitti/kitti_infos_val.pkl')
-    parser.add_argument(
-        '--sigmas', type=float, nargs='+', default=list(DEFAULT_SIGMAS),
-        help='relative depth errors (sd of log z), each > 0')
-    parser.add_argument('--seeds', type=int, default=3)
-    args = parser.parse_args(argv)
-    if min(args.sigmas) <= 0:
-        # exact copies of yawed boxes are not always IoU 1 in mmdet3d's
-        # rotated-IoU kernel (mmdet3d #2839), so sigma 0 would not give 100
-        parser.error('--sigmas must be > 0')
-    return args
 
 
 def move_along_rays(boxes: np.ndarray, factors: np.ndarray) -> np.ndarray:
@@ -141,7 +120,7 @@ def depth_error_ap(ann_file: str, sigmas: Sequence[float],
     """
     from mmengine.fileio import load
 
-    from projects.MonoDGP.monodgp.evaluation import MonoDGPKittiMetric
+    from ..evaluation import MonoDGPKittiMetric
     infos = load(ann_file)['data_list']
     # mmdet3d's KittiMetric scoring, with the CPU rotated IoU
     metric = MonoDGPKittiMetric(
@@ -161,6 +140,8 @@ def depth_error_ap(ann_file: str, sigmas: Sequence[float],
 
 
 def format_table(table: Dict[float, Dict[str, float]]) -> str:
+    """Markdown table of :func:`depth_error_ap`'s result, one row per
+    sigma."""
     head = '| depth error (sd of log z) | ' + ' | '.join(
         name for name, _ in COLUMNS) + ' |'
     rows = [head, '|' + '---|' * (len(COLUMNS) + 1)]
@@ -168,20 +149,3 @@ def format_table(table: Dict[float, Dict[str, float]]) -> str:
         rows.append(f'| {sigma:g} | ' + ' | '.join(
             f'{values[key]:.2f}' for _, key in COLUMNS) + ' |')
     return '\n'.join(rows)
-
-
-def main(argv=None):
-    args = parse_args(argv)
-    if not osp.isfile(args.ann_file):
-        raise FileNotFoundError(
-            f'{args.ann_file}: no such info file (create the demo data with '
-            'tools/create_demo_data.py)')
-    table = depth_error_ap(args.ann_file, args.sigmas, args.seeds)
-    print(f'Car AP40 moderate of {args.ann_file} ground truth with a '
-          f'relative depth error, mean of {args.seeds} draws:')
-    print(format_table(table))
-
-
-if __name__ == '__main__':
-    from projects.MonoDGP.monodgp.apis.cli import run_tool
-    sys.exit(run_tool(main))

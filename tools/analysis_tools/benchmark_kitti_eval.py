@@ -1,0 +1,157 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Time mmdet3d's KITTI evaluation (2D, BEV and 3D AP) on the CPU path.
+
+Builds a synthetic evaluation the size of KITTI val (3,769 frames, about
+4 Car/Pedestrian/Cyclist objects per frame with KITTI-like sizes, 2D boxes
+projected with a KITTI P2, truncation, occlusion and DontCare regions; up to
+50 detections per frame: perturbed GT plus random false positives), routes
+mmdet3d's ``rotate_iou_gpu_eval`` to the numba CPU port of MonoDGP and times
+``mmdet3d.evaluation.functional.kitti_eval(..., eval_types=['bbox', 'bev',
+'3d'])`` twice: the first run includes numba's JIT compilation, the second is
+warm.  Prints markdown tables (sizes, timings, machine, where the time goes).
+
+Usage::
+
+    python tools/analysis_tools/benchmark_kitti_eval.py [--frames 3769]
+        [--seed 0]
+"""
+import argparse
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.abspath(__file__)))))
+
+from projects.MonoDGP.monodgp.analysis.kitti_eval_benchmark import (  # noqa
+    CLASSES, StageTimer, synthesize)
+from projects.MonoDGP.monodgp.analysis.machine import cpu_model  # noqa: E402
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--frames', type=int, default=3769)
+    parser.add_argument('--gt-per-frame', type=float, default=4.0)
+    parser.add_argument('--max-dets', type=int, default=50)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument(
+        '--keep-cuda',
+        action='store_true',
+        help='keep the CUDA kernel where numba has a GPU (default: force the '
+        'CPU port)')
+    parser.add_argument(
+        '--no-profile',
+        action='store_true',
+        help='do not wrap eval.py functions with timers')
+    args = parser.parse_args()
+
+    import numba
+    import torch
+
+    import mmdet3d
+    from projects.MonoDGP.monodgp.evaluation import (ROTATE_IOU_MODULE,
+                                                     cpu_rotate_iou_installed,
+                                                     install_cpu_rotate_iou)
+    install_cpu_rotate_iou(force=not args.keep_cuda)
+    backend = ('CPU port (numba njit, prange)'
+               if cpu_rotate_iou_installed() else 'mmdet3d CUDA kernel')
+    from mmdet3d.evaluation.functional import kitti_eval
+    from mmdet3d.evaluation.functional.kitti_utils import eval as kitti_mod
+
+    t0 = time.perf_counter()
+    gt_annos, dt_annos = synthesize(args.frames, args.gt_per_frame,
+                                    args.max_dets, args.seed)
+    t_synth = time.perf_counter() - t0
+    num_gt = sum(int(np.isin(a['name'], CLASSES).sum()) for a in gt_annos)
+    num_dc = sum(int((a['name'] == 'DontCare').sum()) for a in gt_annos)
+    num_dt = sum(len(a['name']) for a in dt_annos)
+    per_class = {
+        c: sum(int((a['name'] == c).sum()) for a in gt_annos)
+        for c in CLASSES
+    }
+
+    timer = StageTimer()
+    if not args.no_profile:
+        metric_name = {0: 'bbox', 1: 'bev', 2: '3d'}
+        timer.wrap(kitti_mod, 'calculate_iou_partly', lambda a, k:
+                   (f'iou/{metric_name[a[2]]}', 1))
+        timer.wrap(kitti_mod, 'eval_class', lambda a, k:
+                   (f'eval_class/{metric_name[a[4]]}', 1))
+        timer.wrap(
+            kitti_mod, 'd3_box_overlap_kernel', lambda a, k:
+            ('d3_height_kernel', a[0].shape[0] * a[1].shape[0]))
+        timer.wrap(sys.modules[ROTATE_IOU_MODULE], 'rotate_iou_gpu_eval',
+                   lambda a, k: ('rotate_iou', a[0].shape[0] * a[1].shape[0]))
+
+    runs, cpu_runs, ret = [], [], None
+    for _ in range(2):
+        timer.reset()
+        start, cpu_start = time.perf_counter(), time.process_time()
+        _, ret = kitti_eval(
+            gt_annos, dt_annos, CLASSES, eval_types=['bbox', 'bev', '3d'])
+        runs.append(time.perf_counter() - start)
+        cpu_runs.append(time.process_time() - cpu_start)
+    stages = dict(timer.seconds), dict(timer.counts)
+    timer.restore()
+
+    print('\n## KITTI evaluation benchmark (CPU path)\n')
+    print('| item | value |\n|---|---|')
+    rows = [
+        ('frames', f'{args.frames}'),
+        ('GT objects (Car / Ped / Cyc)', f'{num_gt} ({per_class["Car"]} / '
+         f'{per_class["Pedestrian"]} / {per_class["Cyclist"]})'),
+        ('DontCare regions', f'{num_dc}'),
+        ('detections', f'{num_dt} ({num_dt / args.frames:.1f} per frame, '
+         f'max {args.max_dets})'),
+        ('eval types', "bbox, bev, 3d (+ aos, computed by kitti_eval)"),
+        ('rotated IoU backend', backend),
+        ('1st run, incl. numba JIT [s]', f'{runs[0]:.1f}'),
+        ('2nd run, warm [s]', f'{runs[1]:.1f}'),
+        ('process CPU time, 1st / 2nd run [s]',
+         f'{cpu_runs[0]:.1f} / {cpu_runs[1]:.1f} (all threads)'),
+        ('load average at the end', ' / '.join(f'{x:.1f}'
+                                               for x in os.getloadavg())),
+        ('CPU', f'{cpu_model()} ({os.cpu_count()} logical CPUs, numba '
+         f'{numba.config.NUMBA_NUM_THREADS} threads)'),
+        ('versions', f'python {platform.python_version()}, torch '
+         f'{torch.__version__}, numba {numba.__version__}, numpy '
+         f'{np.__version__}, mmdet3d {mmdet3d.__version__}'),
+        ('synthesis [s]', f'{t_synth:.1f}'),
+    ]
+    for key, value in rows:
+        print(f'| {key} | {value} |')
+
+    if not args.no_profile:
+        seconds, counts = stages
+        print('\n### Where the warm run spends its time\n')
+        print('| stage | seconds | note |\n|---|---|---|')
+        for metric in ('bbox', 'bev', '3d'):
+            iou = seconds.get(f'iou/{metric}', 0.0)
+            total = seconds.get(f'eval_class/{metric}', 0.0)
+            print(f'| {metric}: calculate_iou_partly | {iou:.2f} | '
+                  f'{counts.get(f"iou/{metric}", 0)} call(s) |')
+            print(f'| {metric}: statistics (compute_statistics_jit, '
+                  f'fused_compute_statistics, ...) | {total - iou:.2f} | |')
+        pairs = counts.get('rotate_iou', 0)
+        print(f'| rotate_iou (bev + 3d, inside calculate_iou_partly) | '
+              f'{seconds.get("rotate_iou", 0.0):.2f} | {pairs:,} box pairs, '
+              f'{pairs / max(seconds.get("rotate_iou", 1e-9), 1e-9) / 1e6:.1f}'
+              ' M pairs/s |')
+        print(f'| d3_box_overlap_kernel (height, parallel) | '
+              f'{seconds.get("d3_height_kernel", 0.0):.2f} | |')
+        other = runs[1] - sum(
+            seconds.get(f'eval_class/{m}', 0.0) for m in ('bbox', 'bev', '3d'))
+        print(f'| rest of kitti_eval (aos, result string) | {other:.2f} | |')
+
+    print('\n### Sanity: a few APs of the synthetic detections\n')
+    print('| key | AP |\n|---|---|')
+    for key in ('Car_3D_AP40_moderate_strict', 'Car_BEV_AP40_moderate_strict',
+                'Car_2D_AP40_moderate_strict', 'Overall_3D_AP40_moderate'):
+        print(f'| {key} | {ret["KITTI/" + key]:.2f} |')
+
+
+if __name__ == '__main__':
+    main()
