@@ -343,11 +343,10 @@ def test_different_seed_differs(dataset, tmp_path):
             assert a[name] == b[name], name
 
 
-#: Runs the tool as ``__main__`` in a Python where the plugin package and
-#: its info converter cannot be imported (as without mmdet3d installed).
+#: Runs the tool as ``__main__`` in a Python where the plugin's info
+#: converter cannot be imported (the renderer still can).
 NO_CONVERTER = """
 import runpy, sys
-sys.modules['projects.MonoDGP.monodgp'] = None
 sys.modules['projects.MonoDGP.monodgp.converters.kitti_mono'] = None
 sys.argv = sys.argv[1:]
 runpy.run_path(sys.argv[0], run_name='__main__')
