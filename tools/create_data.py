@@ -12,12 +12,14 @@ It writes ``{extra_tag}_infos_{train,val,trainval,test}.pkl`` to
 ``--out-dir``; see ``projects/MonoDGP/monodgp/converters/kitti_mono.py``.
 """
 import argparse
-import importlib
 import os.path as osp
 import sys
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-CONVERTER = 'projects.MonoDGP.monodgp.converters.kitti_mono'
+sys.path.insert(0, REPO_ROOT)
+
+from projects.MonoDGP.monodgp.converters import \
+    kitti_mono as converter  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -55,17 +57,6 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-def load_converter():
-    """Import the converter module with the repository root on sys.path.
-
-    Returns:
-        module: ``projects.MonoDGP.monodgp.converters.kitti_mono``.
-    """
-    if REPO_ROOT not in sys.path:
-        sys.path.insert(0, REPO_ROOT)
-    return importlib.import_module(CONVERTER)
-
-
 def main(argv=None):
     """Entry point of the command line tool.
 
@@ -73,7 +64,6 @@ def main(argv=None):
         argv (list[str], optional): Arguments; defaults to ``sys.argv[1:]``.
     """
     args = parse_args(argv)
-    converter = load_converter()
     return converter.create_kitti_mono_infos(
         root_path=args.root_path,
         out_dir=args.out_dir,
@@ -82,6 +72,5 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    load_converter()
     from projects.MonoDGP.monodgp.apis.cli import run_tool
     sys.exit(run_tool(main))

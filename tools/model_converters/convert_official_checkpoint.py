@@ -13,12 +13,14 @@ reordering are documented in
 ``projects/MonoDGP/monodgp/official_checkpoint.py``.
 """
 import argparse
-import importlib
 import os.path as osp
 import sys
 
 REPO_ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
-CONVERTER = 'projects.MonoDGP.monodgp.official_checkpoint'
+sys.path.insert(0, REPO_ROOT)
+
+from projects.MonoDGP.monodgp import \
+    official_checkpoint as converter  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -50,17 +52,6 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-def load_converter():
-    """Import the converter module with the repository root on sys.path.
-
-    Returns:
-        module: ``projects.MonoDGP.monodgp.official_checkpoint``.
-    """
-    if REPO_ROOT not in sys.path:
-        sys.path.insert(0, REPO_ROOT)
-    return importlib.import_module(CONVERTER)
-
-
 def main(argv=None):
     """Entry point of the command line tool.
 
@@ -68,7 +59,6 @@ def main(argv=None):
         argv (list[str], optional): Arguments; defaults to ``sys.argv[1:]``.
     """
     args = parse_args(argv)
-    converter = load_converter()
     meta = converter.convert_checkpoint(args.src, args.dst, args.config,
                                         args.trust_checkpoint)
     print(f'wrote {args.dst} (official epoch {meta["official_epoch"]}, '
@@ -77,6 +67,5 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    load_converter()
     from projects.MonoDGP.monodgp.apis.cli import run_tool
     sys.exit(run_tool(main))
