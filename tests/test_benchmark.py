@@ -88,6 +88,22 @@ def test_samples_carry_the_peer_metainfo():
     assert samples[1].gt_region_mask.shape == (64, 128)
 
 
+def test_samples_carry_the_trans_mat_each_model_reads():
+    """MonoDGP decodes through ``trans_mat`` (original -> input pixels):
+    the synthetic original is the input, so its 2D heights and geometric
+    depth must come out unscaled; SMOKE's heads read image -> heatmap."""
+    from projects.MonoDGP.monodgp.geometry_error_coder import original_height
+    from projects.MonoDGP.monodgp.monodgp import MonoDGP
+    model = MonoDGP.__new__(MonoDGP)
+    stride = synthetic_batch.trans_mat_stride(model)
+    _, samples = synthetic_batch.make_batch(1, (64, 128),
+                                            trans_mat_stride=stride)
+    assert original_height(samples[0].metainfo, 'trans_mat') == 64
+    assert synthetic_batch.trans_mat_stride(object()) == 4
+    _, samples = synthetic_batch.make_batch(1, (64, 128))
+    assert samples[0].metainfo['trans_mat'][0, 0] == 0.25
+
+
 @pytest.mark.parametrize('path', PEERS)
 def test_peer_config_settings(path):
     cfg = Config.fromfile(path)

@@ -81,14 +81,14 @@ def _runner_cfg(work_dir, max_epochs=2, **kwargs):
         experiment_name=str(work_dir),
         train_dataloader=dict(
             dataset=ToyDataset(),
-            sampler=dict(type='ResumableSampler', shuffle=True),
+            sampler=dict(type='MonoDGPResumableSampler', shuffle=True),
             batch_size=2,
             num_workers=0,
             collate_fn=dict(type='default_collate')),
         optim_wrapper=dict(optimizer=dict(type='AdamW', lr=0.1)),
         train_cfg=dict(by_epoch=True, max_epochs=max_epochs),
         default_hooks=dict(checkpoint=dict(type='CheckpointHook', interval=1)),
-        custom_hooks=[dict(type='MidEpochResumeHook')],
+        custom_hooks=[dict(type='MonoDGPMidEpochResumeHook')],
         randomness=dict(seed=0),
         default_scope='mmdet3d',
         **kwargs)

@@ -10,10 +10,10 @@ and the parameters after the steps equal the single process ones.
 
 Two losses are normalised by a per-process batch statistic and so are not
 DDP-invariant by design (as in the official single-GPU code): the no-grad
-compensation ``mean|p - g| / mean(|p - g| / g)`` of ``DimAwareL1Loss`` and
-the one dice over the whole batch of ``RegionDiceLoss``. Their weights are
-set to 0 here: they stay in the graph (so DDP still sees every parameter
-used) without moving the comparison.
+compensation ``mean|p - g| / mean(|p - g| / g)`` of ``MonoDGPDimAwareL1Loss``
+and the one dice over the whole batch of ``RegionDiceLoss``. Their weights are
+set to 0 here: they stay in the graph (so DDP still sees every parameter used)
+without moving the comparison.
 
 The run also checks that ``find_unused_parameters=False`` (mmengine's
 default) works: with an unused parameter the DDP reducer raises in the

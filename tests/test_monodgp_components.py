@@ -44,7 +44,7 @@ def test_rsh_rejects_odd_sizes():
 
 
 def test_depth_predictor_shapes():
-    predictor = MODELS.build(dict(type='DepthPredictor'))
+    predictor = MODELS.build(dict(type='MonoDGPDepthPredictor'))
     inputs = feats()
     mask = torch.zeros(2, 8, 16, dtype=torch.bool)
     out = predictor(inputs, mask, torch.randn(2, 256, 8, 16),
@@ -83,7 +83,7 @@ def test_region_dice_loss_is_batch_dice():
 
 
 def test_laplacian_depth_loss_value():
-    loss_fn = MODELS.build(dict(type='LaplacianDepthLoss'))
+    loss_fn = MODELS.build(dict(type='MonoDGPLaplacianDepthLoss'))
     pred = torch.tensor([[10., 0.5], [20., -0.2]], dtype=torch.float64)
     target = torch.tensor([12., 19.], dtype=torch.float64)
     # the official constant 1.4142, not sqrt(2) (1e-5 relative apart)
@@ -94,7 +94,7 @@ def test_laplacian_depth_loss_value():
 
 
 def test_depth_map_focal_loss_hand_example():
-    loss_fn = MODELS.build(dict(type='DepthMapFocalLoss', num_bins=80))
+    loss_fn = MODELS.build(dict(type='MonoDGPDepthMapFocalLoss', num_bins=80))
     logits = torch.zeros(1, 81, 2, 2)  # uniform: p = 1/81 everywhere
     # one box covering the left column at depth 10 m
     boxes = [torch.tensor([[0.0, 0.0, 0.5, 1.0]])]
@@ -111,7 +111,7 @@ def test_depth_map_focal_loss_hand_example():
 
 
 def test_dim_aware_and_heading_losses():
-    dim = MODELS.build(dict(type='DimAwareL1Loss'))
+    dim = MODELS.build(dict(type='MonoDGPDimAwareL1Loss'))
     pred = torch.tensor([[1.6, 1.6, 4.0]])
     gt = torch.tensor([[1.5, 1.6, 3.8]])
     err = (pred - gt).abs()
@@ -119,7 +119,7 @@ def test_dim_aware_and_heading_losses():
     expected = (rel * err.mean() / rel.mean()).sum() / 2
     assert dim(pred, gt, avg_factor=2).item() == pytest.approx(
         expected.item(), rel=1e-6)
-    heading = MODELS.build(dict(type='HeadingBinLoss'))
+    heading = MODELS.build(dict(type='MonoDGPHeadingBinLoss'))
     logits = torch.zeros(1, 24)
     logits[0, 12 + 3] = 0.1
     expected = math.log(12) + abs(0.1 - 0.05)
@@ -130,12 +130,12 @@ def test_dim_aware_and_heading_losses():
 def assigner():
     return TASK_UTILS.build(
         dict(
-            type='GroupHungarianAssigner',
+            type='MonoDGPGroupHungarianAssigner',
             match_costs=[
                 dict(type='mmdet.FocalLossCost', weight=2.0),
-                dict(type='BoxSidesL1Cost', weight=5.0),
+                dict(type='MonoDGPBoxSidesL1Cost', weight=5.0),
                 dict(type='mmdet.IoUCost', iou_mode='giou', weight=2.0),
-                dict(type='Center3DL1Cost', weight=10.0)
+                dict(type='MonoDGPCenter3DL1Cost', weight=10.0)
             ]))
 
 

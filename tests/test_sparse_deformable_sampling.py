@@ -6,8 +6,8 @@ from mmcv.ops import MultiScaleDeformableAttention
 from mmcv.ops.multi_scale_deform_attn import \
     multi_scale_deformable_attn_pytorch
 
-from projects.MonoDGP.monodgp.layers import (BoxAwareDeformableAttention,
-                                             sparse_deformable_sampling)
+from projects.MonoDGP.monodgp.layers import (
+    MonoDGPBoxAwareDeformableAttention, sparse_deformable_sampling)
 from projects.MonoDGP.monodgp.layers.sparse_deformable_sampling import \
     multi_scale_deformable_attn_sparse
 
@@ -90,7 +90,7 @@ def test_far_outside_and_edge_locations_match_mmcv():
 @pytest.mark.parametrize('batch_first', [True, False])
 def test_attention_module_same_with_either_sampler(ref_dims, batch_first):
     torch.manual_seed(0)
-    attn = BoxAwareDeformableAttention(
+    attn = MonoDGPBoxAwareDeformableAttention(
         embed_dims=16, num_heads=2, num_levels=3, num_points=2,
         batch_first=batch_first, dropout=0.0).eval()
     with torch.no_grad():  # non-trivial offsets
@@ -134,5 +134,5 @@ def test_non_finite_locations_propagate_like_mmcv():
 
 def test_unknown_sampler_is_an_error():
     with pytest.raises(ValueError, match='cpu_sampler'):
-        BoxAwareDeformableAttention(embed_dims=16, num_heads=2,
-                                    cpu_sampler='cuda')
+        MonoDGPBoxAwareDeformableAttention(
+            embed_dims=16, num_heads=2, cpu_sampler='cuda')

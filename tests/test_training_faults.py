@@ -21,13 +21,13 @@ from mmengine.model import BaseModel
 from torch.utils.data import Dataset
 
 from projects.MonoDGP.monodgp import CheckpointReadError, MonoDGPRunner
-from projects.MonoDGP.monodgp.datasets import ResumableSampler
-from projects.MonoDGP.monodgp.engine import (CheckpointMatchHook,
+from projects.MonoDGP.monodgp.datasets import MonoDGPResumableSampler
+from projects.MonoDGP.monodgp.engine import (MonoDGPCheckpointMatchHook,
                                              ForeignCheckpointError,
-                                             InterruptCheckpointHook,
-                                             MidEpochResumeHook,
+                                             MonoDGPInterruptCheckpointHook,
+                                             MonoDGPMidEpochResumeHook,
                                              NonFiniteLossError,
-                                             NonFiniteLossHook,
+                                             MonoDGPNonFiniteLossHook,
                                              check_checkpoint_matches)
 from projects.MonoDGP.monodgp.engine.hooks import worker_init_ignoring_sigint
 
@@ -99,10 +99,19 @@ class Recorder(Hook):
             raise Stop
 
 
-def make_runner(work_dir, recorder, model=None, sampler='ResumableSampler',
-                hooks=(), ckpt_hook=True, ckpt_by_epoch=False, dataset=None,
-                collate='default_collate', optimizer=None,
-                batch_size=BATCH, max_epochs=EPOCHS, **kwargs):
+def make_runner(work_dir,
+                recorder,
+                model=None,
+                sampler='MonoDGPResumableSampler',
+                hooks=(),
+                ckpt_hook=True,
+                ckpt_by_epoch=False,
+                dataset=None,
+                collate='default_collate',
+                optimizer=None,
+                batch_size=BATCH,
+                max_epochs=EPOCHS,
+                **kwargs):
     """A Runner of the toy (or given) model; every run starts alike."""
     torch.manual_seed(123)  # model init differs from the seeded run
     return MonoDGPRunner(
@@ -113,18 +122,22 @@ def make_runner(work_dir, recorder, model=None, sampler='ResumableSampler',
         train_dataloader=dict(
             dataset=dataset or ToyDataset(),
             sampler=dict(type=sampler, shuffle=True),
-            batch_size=batch_size, num_workers=0,
+            batch_size=batch_size,
+            num_workers=0,
             collate_fn=dict(type=collate)),
-        optim_wrapper=dict(optimizer=optimizer or dict(
-            type='SGD', lr=0.05, momentum=0.9)),
+        optim_wrapper=dict(
+            optimizer=optimizer or dict(type='SGD', lr=0.05, momentum=0.9)),
         param_scheduler=dict(
             type='MultiStepLR', milestones=[4, 9], by_epoch=False),
         train_cfg=dict(by_epoch=True, max_epochs=max_epochs),
         default_hooks=dict(
-            checkpoint=dict(type='CheckpointHook', interval=1,
-                            by_epoch=ckpt_by_epoch) if ckpt_hook else None,
+            checkpoint=dict(
+                type='CheckpointHook', interval=1, by_epoch=ckpt_by_epoch)
+            if ckpt_hook else None,
             logger=dict(type='LoggerHook', interval=100)),
-        custom_hooks=[dict(type='MidEpochResumeHook'), recorder, *hooks],
+        custom_hooks=[
+            dict(type='MonoDGPMidEpochResumeHook'), recorder, *hooks
+        ],
         randomness=dict(seed=0),
         **kwargs)
 
@@ -166,7 +179,7 @@ def test_resume_from_epoch_end_continues_exactly(tmp_path, reference):
 
 
 def test_mmengine_default_sampler_restarts_the_epoch(tmp_path):
-    """What mmengine 0.10.7 does without ResumableSampler."""
+    """What mmengine 0.10.7 does without MonoDGPResumableSampler."""
     first = Recorder(stop_after=3)
     with pytest.raises(Stop):
         make_runner(tmp_path, first, sampler='DefaultSampler').train()
@@ -182,7 +195,7 @@ def test_mmengine_default_sampler_restarts_the_epoch(tmp_path):
 def test_nan_loss_stops_with_term_and_iteration(tmp_path):
     recorder = Recorder()
     runner = make_runner(tmp_path, recorder, model=ToyModel(nan_at=4),
-                         hooks=[dict(type='NonFiniteLossHook')])
+                         hooks=[dict(type='MonoDGPNonFiniteLossHook')])
     with pytest.raises(NonFiniteLossError,
                        match=r'iteration 5 .*loss_b=nan') as err:
         runner.train()
@@ -211,7 +224,7 @@ class WeightProbe(Hook):
 
 def test_nan_loss_skipped_keeps_weights(tmp_path):
     probe, recorder = WeightProbe(at=4), Recorder()
-    skip_hook = NonFiniteLossHook(skip=True)
+    skip_hook = MonoDGPNonFiniteLossHook(skip=True)
     runner = make_runner(tmp_path, recorder, model=ToyModel(nan_at=4),
                          hooks=[skip_hook, probe])
     runner.train()
@@ -227,7 +240,7 @@ def test_ctrl_c_leaves_resumable_checkpoint(tmp_path, reference):
     first = Recorder(sigint_at=5)
     previous = signal.getsignal(signal.SIGINT)
     with pytest.raises(KeyboardInterrupt, match='after iteration 5'):
-        make_runner(tmp_path, first, hooks=[InterruptCheckpointHook()],
+        make_runner(tmp_path, first, hooks=[MonoDGPInterruptCheckpointHook()],
                     ckpt_hook=False).train()
     assert signal.getsignal(signal.SIGINT) is previous
     ckpt = tmp_path / 'interrupted_iter_5.pth'
@@ -255,7 +268,7 @@ def test_foreign_checkpoint_fails_loudly(tmp_path):
     torch.save({'state_dict': {'backbone.conv1.weight': torch.zeros(3)}},
                path)
     runner = make_runner(tmp_path, Recorder(), load_from=str(path),
-                         hooks=[dict(type='CheckpointMatchHook')])
+                         hooks=[dict(type='MonoDGPCheckpointMatchHook')])
     with pytest.raises(ForeignCheckpointError,
                        match=r'foreign\.pth is not a checkpoint .* only 0 '
                        r'of the model\'s 4'):
@@ -283,13 +296,13 @@ def test_truncated_checkpoint_fails_loudly(tmp_path, keep):
     path = tmp_path / 'truncated.pth'
     path.write_bytes(data[:int(len(data) * keep)])
     runner = make_runner(tmp_path / 'new', Recorder(), load_from=str(path),
-                         hooks=[CheckpointMatchHook()])
+                         hooks=[MonoDGPCheckpointMatchHook()])
     with pytest.raises(CheckpointReadError, match='truncated.pth'):
         runner.train()
 
 
 def test_resumable_sampler_skips_once():
-    sampler = ResumableSampler(ToyDataset(), shuffle=True, seed=3)
+    sampler = MonoDGPResumableSampler(ToyDataset(), shuffle=True, seed=3)
     full = list(sampler)
     sampler.resume_from(5)
     assert list(sampler) == full[5:]
@@ -299,7 +312,7 @@ def test_resumable_sampler_skips_once():
     assert calls == []  # called when the pass starts, not before
     assert list(sampler) == full[2:] and calls == [0]
     assert list(sampler) == full and calls == [0]
-    assert isinstance(MidEpochResumeHook(), Hook)
+    assert isinstance(MonoDGPMidEpochResumeHook(), Hook)
 
 
 class SyntheticMonoDataset(Dataset):

@@ -131,11 +131,11 @@ def test_level_2_includes_level_1():
 
 
 def test_metric_on_fixture(data_root):
-    """WaymoMonoMetric on the fixture GT with perturbed predictions."""
+    """MonoDGPWaymoMetric on the fixture GT with perturbed predictions."""
     import torch
     ann_file = data_root + 'waymo_infos_train.pkl'
-    metric = wmm.WaymoMonoMetric(ann_file=ann_file,
-                                 vehicle_iou_thrs=(0.7, 0.5))
+    metric = wmm.MonoDGPWaymoMetric(
+        ann_file=ann_file, vehicle_iou_thrs=(0.7, 0.5))
     metric.dataset_meta = dict(classes=['Pedestrian', 'Cyclist', 'Car'])
     from mmengine.fileio import load
     row = load(ann_file)['data_list'][0]['cam_instances']['CAM_FRONT'][0]
@@ -220,12 +220,12 @@ def test_camera_boxes_invert_mmdet3d_correct_yaw():
 
 
 def _metric_on(tmp_path, infos, **kwargs):
-    """A WaymoMonoMetric reading ``infos`` written to ``tmp_path``."""
+    """A MonoDGPWaymoMetric reading ``infos`` written to ``tmp_path``."""
     import pickle
     ann_file = str(tmp_path / 'infos.pkl')
     with open(ann_file, 'wb') as f:
         pickle.dump(infos, f)
-    metric = wmm.WaymoMonoMetric(ann_file=ann_file, **kwargs)
+    metric = wmm.MonoDGPWaymoMetric(ann_file=ann_file, **kwargs)
     metric.dataset_meta = dict(classes=['Car', 'Pedestrian', 'Cyclist'])
     return metric
 

@@ -22,7 +22,7 @@ def test_benchmark_tool_reports_both(tmp_path):
     assert report['plugin']['seconds'] > 0
     assert report['plugin']['rss_peak_mb'] >= report['plugin'][
         'rss_before_mb'] > 0
-    assert '| plugin, `WaymoMonoMetric.compute_metrics` |' in proc.stdout
+    assert '| plugin, `MonoDGPWaymoMetric.compute_metrics` |' in proc.stdout
     if python:
         assert report['max_abs_diff'] == [0.0]
         assert report['official']['seconds'][0] > 0

@@ -7,7 +7,7 @@
 
 Builds one synthetic Waymo front-camera set (every range bin, objects at
 the 30 / 50 m edges, LEVEL_2, duplicates, pi flips, wrong classes, scores
-on the cutoff grid, empty frames), times ``WaymoMonoMetric.compute_metrics``
+on the cutoff grid, empty frames), times ``MonoDGPWaymoMetric.compute_metrics``
 and, with ``--waymo-venv-python``, the official op on the same boxes, each
 in a child process pinned to ``--cpus``, and prints a markdown table
 (time, peak memory, largest AP / APH difference). See

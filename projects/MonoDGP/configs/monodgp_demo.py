@@ -6,7 +6,16 @@
 # narrower and shallower transformers, fewer query groups, no photometric
 # distortion / Mixup3D / random crop and a short cosine schedule. Numbers
 # from this config are for the synthetic demo set only.
-_base_ = ['./monodgp_kitti.py']
+# The parts of monodgp_kitti.py, not the file: its official decode
+# (original_mapping='image_size') is exact only at the official input size.
+_base_ = [
+    './_base_/monodgp_r50.py',
+    './_base_/datasets/kitti-mono3d-monodgp.py',
+    './_base_/schedules/monodgp-250e.py',
+    './_base_/default_runtime.py',
+]
+custom_imports = dict(
+    imports=['projects.MonoDGP.monodgp'], allow_failed_imports=False)
 
 data_root = 'data/demo_kitti/'
 input_size = (384, 128)  # official: (1280, 384)
@@ -101,11 +110,7 @@ model = dict(
             cross_attn_cfg=deform_cfg, ffn_cfg=ffn_cfg)),
     bbox_head=dict(
         embed_dims=embed_dims,
-        num_layers=num_layers,
-        # official: 'image_size' (monodgp_r50.py), exact only for the
-        # official input aspect; at 384x128 it would shrink 2D heights by
-        # 9 % and add 10 % to the geometric depth (see GeometryErrorCoder)
-        bbox_coder=dict(original_mapping='trans_mat')),
+        num_layers=num_layers),
 )
 
 train_dataloader = dict(

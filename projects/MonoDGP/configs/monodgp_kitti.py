@@ -13,8 +13,13 @@ custom_imports = dict(
 default_hooks = dict(
     checkpoint=dict(save_best='Kitti metric/pred_instances_3d/KITTI/'
                     'Car_3D_AP40_moderate_strict'))
-# resumes mid-epoch with the same data order (MidEpochResumeHook)
-train_dataloader = dict(sampler=dict(type='ResumableSampler', shuffle=True))
 vis_backends = [dict(type='LocalVisBackend'), dict(type='TensorboardVisBackend')]
 visualizer = dict(
     type='Det3DLocalVisualizer', vis_backends=vis_backends, name='visualizer')
+model = dict(
+    bbox_head=dict(
+        # official: normalised coordinates times the original image size
+        # (exact only for the input's aspect ratio: 0.6 % off vertically at
+        # 1280x384 on 1242x375); the coder's default decodes through the
+        # packed trans_mat instead, exact for any input size
+        bbox_coder=dict(original_mapping='image_size')))

@@ -20,7 +20,6 @@ custom_imports = dict(
 auto_scale_lr = dict(enable=True)
 default_hooks = dict(
     checkpoint=dict(save_best='Waymo metric/Vehicle/L1 AP3D@0.7'))
-train_dataloader = dict(sampler=dict(type='ResumableSampler', shuffle=True))
 vis_backends = [dict(type='LocalVisBackend'), dict(type='TensorboardVisBackend')]
 visualizer = dict(
     type='Det3DLocalVisualizer', vis_backends=vis_backends, name='visualizer')

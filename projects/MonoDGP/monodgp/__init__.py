@@ -13,21 +13,22 @@ from .datasets import (Mixup3D, MonoDGPAffineResize, MonoDGPAlphaTarget,
                        MonoDGPLoadLabelFields, MonoDGPPhotoMetricDistortion,
                        MonoDGPRandomFlip3D, MonoDGPRegionMask,
                        MonoDGPWaymoDataset, PackMonoDGPInputs,
-                       ResumableSampler)
-from .depth_predictor import DepthPredictor
-from .engine import (CheckpointMatchHook, CheckpointReadError,
-                     InterruptCheckpointHook, MidEpochResumeHook,
-                     MonoDGPAdamW, MonoDGPRunner, NonFiniteLossHook,
+                       MonoDGPResumableSampler)
+from .depth_predictor import MonoDGPDepthPredictor
+from .engine import (MonoDGPCheckpointMatchHook, CheckpointReadError,
+                     MonoDGPInterruptCheckpointHook, MonoDGPMidEpochResumeHook,
+                     MonoDGPAdamW, MonoDGPRunner, MonoDGPNonFiniteLossHook,
                      UnsafeCheckpointError, load_checkpoint_file)
-from .evaluation import (MonoDGPKittiMetric, WaymoMonoMetric,
+from .evaluation import (MonoDGPKittiMetric, MonoDGPWaymoMetric,
                          cpu_rotate_iou, install_cpu_rotate_iou)
 from .geometry_error_coder import GeometryErrorCoder
-from .group_hungarian_assigner import GroupHungarianAssigner
-from .layers import (BoxAwareDeformableAttention, DepthGuidedDecoder3D,
+from .group_hungarian_assigner import MonoDGPGroupHungarianAssigner
+from .layers import (MonoDGPBoxAwareDeformableAttention, DepthGuidedDecoder3D,
                      VisualDecoder2D)
-from .losses import (DepthMapFocalLoss, DimAwareL1Loss, HeadingBinLoss,
-                     LaplacianDepthLoss, RegionDiceLoss)
-from .match_costs import BoxSidesL1Cost, Center3DL1Cost
+from .losses import (MonoDGPDepthMapFocalLoss, MonoDGPDimAwareL1Loss,
+                     MonoDGPHeadingBinLoss, MonoDGPLaplacianDepthLoss,
+                     RegionDiceLoss)
+from .match_costs import MonoDGPBoxSidesL1Cost, MonoDGPCenter3DL1Cost
 from .monodgp import MonoDGP
 from .monodgp_head import MonoDGPHead
 from .region_seg_head import RegionSegmentationHead
@@ -37,16 +38,16 @@ __all__ = [
     'Mixup3D', 'MonoDGPAffineResize', 'MonoDGPAlphaTarget',
     'MonoDGPCenterFilter', 'MonoDGPKittiDataset', 'MonoDGPLabelFilter',
     'MonoDGPLoadImageFromFile', 'MonoDGPLoadLabelFields',
-    'MonoDGPPhotoMetricDistortion', 'MonoDGPRandomFlip3D',
-    'MonoDGPRegionMask', 'PackMonoDGPInputs', 'MonoDGPWaymoDataset',
-    'MonoDGPKittiMetric', 'WaymoMonoMetric', 'DepthPredictor',
-    'install_cpu_rotate_iou', 'cpu_rotate_iou', 'GeometryErrorCoder',
-    'GroupHungarianAssigner', 'BoxAwareDeformableAttention',
-    'DepthGuidedDecoder3D', 'VisualDecoder2D',
-    'DepthMapFocalLoss', 'DimAwareL1Loss', 'HeadingBinLoss',
-    'LaplacianDepthLoss', 'RegionDiceLoss', 'BoxSidesL1Cost',
-    'Center3DL1Cost', 'MonoDGP', 'MonoDGPAdamW', 'MonoDGPHead',
-    'MonoDGPRunner', 'RegionSegmentationHead', 'CheckpointMatchHook',
-    'InterruptCheckpointHook', 'MidEpochResumeHook', 'NonFiniteLossHook',
-    'ResumableSampler'
+    'MonoDGPPhotoMetricDistortion', 'MonoDGPRandomFlip3D', 'MonoDGPRegionMask',
+    'PackMonoDGPInputs', 'MonoDGPWaymoDataset', 'MonoDGPKittiMetric',
+    'MonoDGPWaymoMetric', 'MonoDGPDepthPredictor', 'install_cpu_rotate_iou',
+    'cpu_rotate_iou', 'GeometryErrorCoder', 'MonoDGPGroupHungarianAssigner',
+    'MonoDGPBoxAwareDeformableAttention', 'DepthGuidedDecoder3D',
+    'VisualDecoder2D', 'MonoDGPDepthMapFocalLoss', 'MonoDGPDimAwareL1Loss',
+    'MonoDGPHeadingBinLoss', 'MonoDGPLaplacianDepthLoss', 'RegionDiceLoss',
+    'MonoDGPBoxSidesL1Cost', 'MonoDGPCenter3DL1Cost', 'MonoDGP',
+    'MonoDGPAdamW', 'MonoDGPHead', 'MonoDGPRunner', 'RegionSegmentationHead',
+    'MonoDGPCheckpointMatchHook', 'MonoDGPInterruptCheckpointHook',
+    'MonoDGPMidEpochResumeHook', 'MonoDGPNonFiniteLossHook',
+    'MonoDGPResumableSampler'
 ]

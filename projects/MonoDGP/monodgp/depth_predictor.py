@@ -20,11 +20,11 @@ from torch import Tensor
 from .depth_bins import lid_bin_values
 from .precision import float32
 
-__all__ = ['DepthPredictor']
+__all__ = ['MonoDGPDepthPredictor']
 
 
 @MODELS.register_module()
-class DepthPredictor(BaseModule):
+class MonoDGPDepthPredictor(BaseModule):
     """Foreground depth-map classifier and one-layer depth encoder.
 
     Fuses the first three levels at stride 16 (3x3 stride-2 conv on the

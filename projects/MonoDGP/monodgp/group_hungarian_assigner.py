@@ -12,11 +12,11 @@ from mmdet3d.registry import TASK_UTILS
 from mmengine.structures import InstanceData
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ['GroupHungarianAssigner']
+__all__ = ['MonoDGPGroupHungarianAssigner']
 
 
 @TASK_UTILS.register_module()
-class GroupHungarianAssigner(HungarianAssigner):
+class MonoDGPGroupHungarianAssigner(HungarianAssigner):
     """Hungarian matching run independently in each group of queries.
 
     The queries are split into ``num_groups`` consecutive blocks; each

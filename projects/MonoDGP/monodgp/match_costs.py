@@ -7,7 +7,7 @@ from mmdet3d.registry import TASK_UTILS
 from mmengine.structures import InstanceData
 from torch import Tensor
 
-__all__ = ['Center3DL1Cost', 'BoxSidesL1Cost']
+__all__ = ['MonoDGPCenter3DL1Cost', 'MonoDGPBoxSidesL1Cost']
 
 
 class _NormalisedL1Cost:
@@ -33,13 +33,13 @@ class _NormalisedL1Cost:
 
 
 @TASK_UTILS.register_module()
-class Center3DL1Cost(_NormalisedL1Cost):
+class MonoDGPCenter3DL1Cost(_NormalisedL1Cost):
     """L1 cost of the projected 3D centres (field ``centers``, (n, 2))."""
     field = 'centers'
 
 
 @TASK_UTILS.register_module()
-class BoxSidesL1Cost(_NormalisedL1Cost):
+class MonoDGPBoxSidesL1Cost(_NormalisedL1Cost):
     """L1 cost of the distances (l, r, t, b) from the projected centre to
     the 2D box sides (field ``sides``, (n, 4))."""
     field = 'sides'

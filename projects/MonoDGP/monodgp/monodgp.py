@@ -3,8 +3,12 @@
 
 MonoDGP: Monocular 3D Object Detection with Decoupled-Query and
 Geometry-Error Priors (CVPR 2025, https://arxiv.org/abs/2410.19590);
-official code https://github.com/PuFanqi23/MonoDGP. Modified from mmdet
-3.3.0 ``models/detectors/deformable_detr.py`` (stage methods).
+official code https://github.com/PuFanqi23/MonoDGP. The stage methods
+follow mmdet 3.3.0's ``DetectionTransformer`` / ``DeformableDETR`` names
+(``pre_transformer``, ``forward_encoder``, ``pre_decoder``,
+``forward_decoder``); the class derives from mmdet3d's ``Base3DDetector``
+instead, because that template runs one encoder and one decoder and MonoDGP
+adds a depth branch and a second (3D) decoder fed by the first.
 
 Stages::
 
@@ -23,9 +27,8 @@ from typing import Dict, List, Optional, Tuple
 import torch
 import torch.nn.functional as F
 from mmdet.models.detectors import DeformableDETR
-from mmdet.models.detectors.base import BaseDetector
-from mmdet.models.detectors.base_detr import DetectionTransformer
 from mmdet.models.layers import SinePositionalEncoding
+from mmdet3d.models.detectors import Base3DDetector
 from mmdet3d.registry import MODELS
 from mmdet3d.structures import Det3DDataSample
 from torch import Tensor, nn
@@ -43,7 +46,7 @@ PROBE_SIZE = 64
 
 
 @MODELS.register_module()
-class MonoDGP(DetectionTransformer):
+class MonoDGP(Base3DDetector):
     """MonoDGP monocular 3D detector.
 
     Args:
@@ -53,7 +56,7 @@ class MonoDGP(DetectionTransformer):
             ``in_channels`` are inferred from the backbone.
         region_seg_head (dict, optional): ``RegionSegmentationHead``; None
             disables region enhancement ("w/o region segment").
-        depth_predictor (dict): ``DepthPredictor``.
+        depth_predictor (dict): ``MonoDGPDepthPredictor``.
         encoder (dict): ``VisualEncoder`` (mmdet's
             ``DeformableDetrTransformerEncoder`` arguments).
         decoder (dict, optional): ``VisualDecoder2D`` (2D visual decoder);
@@ -93,8 +96,8 @@ class MonoDGP(DetectionTransformer):
                  test_cfg: Optional[dict] = None,
                  data_preprocessor: Optional[dict] = None,
                  init_cfg=None) -> None:
-        BaseDetector.__init__(
-            self, data_preprocessor=data_preprocessor, init_cfg=init_cfg)
+        super().__init__(
+            data_preprocessor=data_preprocessor, init_cfg=init_cfg)
         for key in ('train_cfg', 'test_cfg', 'num_groups'):
             assert key not in bbox_head, \
                 f'bbox_head.{key} is set by the detector'
@@ -315,7 +318,8 @@ class MonoDGP(DetectionTransformer):
         return dict(memory=memory)
 
     def forward_depth(self, region: Dict, decoder_inputs: Dict) -> Dict:
-        """Depth predictor on the stride-16 level (see DepthPredictor)."""
+        """Depth predictor on the stride-16 level (see
+        MonoDGPDepthPredictor)."""
         seg_masks = region['seg_masks']
         return self.depth_predictor(
             region['mlvl_feats'], decoder_inputs['mlvl_masks'][1],
@@ -432,10 +436,9 @@ class MonoDGP(DetectionTransformer):
                                             batch_data_samples)
         results_3d, results_2d = self.bbox_head.predict(
             head_inputs, batch_data_samples)
-        for sample, res_3d, res_2d in zip(batch_data_samples, results_3d,
-                                          results_2d):
-            sample.pred_instances_3d = res_3d
-            sample.pred_instances = res_2d
+        batch_data_samples = self.add_pred_to_datasample(
+            batch_data_samples, results_3d, results_2d)
+        for sample in batch_data_samples:
             sample.set_metainfo(
                 dict(cam2img=original_cam2img(sample.metainfo)))
         return batch_data_samples

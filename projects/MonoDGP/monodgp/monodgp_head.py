@@ -90,14 +90,14 @@ class MonoDGPHead(BaseModule):
                  loss_iou: dict = dict(type='mmdet.GIoULoss', loss_weight=2.),
                  loss_center: dict = dict(
                      type='mmdet.L1Loss', loss_weight=10.),
-                 loss_dim: dict = dict(type='DimAwareL1Loss'),
-                 loss_heading: dict = dict(type='HeadingBinLoss'),
-                 loss_depth: dict = dict(type='LaplacianDepthLoss'),
+                 loss_dim: dict = dict(type='MonoDGPDimAwareL1Loss'),
+                 loss_heading: dict = dict(type='MonoDGPHeadingBinLoss'),
+                 loss_depth: dict = dict(type='MonoDGPLaplacianDepthLoss'),
                  loss_depth_map: Optional[dict] = dict(
-                     type='DepthMapFocalLoss'),
+                     type='MonoDGPDepthMapFocalLoss'),
                  loss_region: Optional[dict] = dict(type='RegionDiceLoss'),
                  train_cfg: Optional[dict] = dict(
-                     assigner=dict(type='GroupHungarianAssigner')),
+                     assigner=dict(type='MonoDGPGroupHungarianAssigner')),
                  test_cfg: Optional[dict] = None,
                  init_cfg=None) -> None:
         super().__init__(init_cfg=init_cfg)

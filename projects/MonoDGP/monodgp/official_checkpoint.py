@@ -112,7 +112,7 @@ OFFICIAL_MODEL = dict(
         norm_cfg=dict(type='GN', num_groups=32),
         num_outs=4),
     region_seg_head=dict(type='RegionSegmentationHead'),
-    depth_predictor=dict(type='DepthPredictor'),
+    depth_predictor=dict(type='MonoDGPDepthPredictor'),
     positional_encoding=dict(num_feats=_DIMS // 2, normalize=True),
     encoder=dict(
         num_layers=_ENCODER_LAYERS,

@@ -15,11 +15,11 @@ default_hooks = dict(
 custom_hooks = [
     # NaN / inf in the loss stops training naming the term (skip=True skips
     # such steps instead)
-    dict(type='NonFiniteLossHook', skip=False),
+    dict(type='MonoDGPNonFiniteLossHook', skip=False),
     # Ctrl-C saves a checkpoint that `--resume` picks up
-    dict(type='InterruptCheckpointHook'),
+    dict(type='MonoDGPInterruptCheckpointHook'),
     # resume mid-epoch with the same data order and random state
-    dict(type='MidEpochResumeHook'),
+    dict(type='MonoDGPMidEpochResumeHook'),
     # load_from / resume of a checkpoint of another model fails loudly
-    dict(type='CheckpointMatchHook', min_ratio=0.5),
+    dict(type='MonoDGPCheckpointMatchHook', min_ratio=0.5),
 ]

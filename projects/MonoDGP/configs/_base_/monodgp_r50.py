@@ -47,7 +47,7 @@ model = dict(
         embed_dims=embed_dims,
         seg_threshold=0.5),
     depth_predictor=dict(
-        type='DepthPredictor',
+        type='MonoDGPDepthPredictor',
         embed_dims=embed_dims,
         **depth_bins,
         encoder=dict(
@@ -90,35 +90,33 @@ model = dict(
         num_classes=num_classes,
         embed_dims=embed_dims,
         num_layers=num_layers,
-        # official: normalised coordinates times the original image size
-        # (exact only for the input's aspect ratio: 0.6 % off vertically at
-        # 1280x384 on 1242x375); the coder's default decodes through the
-        # packed trans_mat instead, exact for any input size
+        # decodes through the packed trans_mat (the official decode of the
+        # KITTI recipe is set in monodgp_kitti.py)
         bbox_coder=dict(type='GeometryErrorCoder',
                         depth_mode='geometry_error',
                         num_heading_bins=num_heading_bins,
-                        min_box_height=1.0,
-                        original_mapping='image_size'),
+                        min_box_height=1.0),
         loss_cls=dict(type='mmdet.FocalLoss', use_sigmoid=True, gamma=2.0,
                       alpha=0.25, loss_weight=2.0),
         loss_bbox=dict(type='mmdet.L1Loss', loss_weight=5.0),
         loss_iou=dict(type='mmdet.GIoULoss', loss_weight=2.0),
         loss_center=dict(type='mmdet.L1Loss', loss_weight=10.0),
-        loss_dim=dict(type='DimAwareL1Loss', loss_weight=1.0),
-        loss_heading=dict(type='HeadingBinLoss', num_bins=num_heading_bins,
+        loss_dim=dict(type='MonoDGPDimAwareL1Loss', loss_weight=1.0),
+        loss_heading=dict(type='MonoDGPHeadingBinLoss',
+                          num_bins=num_heading_bins,
                           loss_weight=1.0),
-        loss_depth=dict(type='LaplacianDepthLoss', loss_weight=1.0),
-        loss_depth_map=dict(type='DepthMapFocalLoss', **depth_bins,
+        loss_depth=dict(type='MonoDGPLaplacianDepthLoss', loss_weight=1.0),
+        loss_depth_map=dict(type='MonoDGPDepthMapFocalLoss', **depth_bins,
                             fg_weight=13.0, loss_weight=1.0),
         loss_region=dict(type='RegionDiceLoss', loss_weight=1.0)),
     train_cfg=dict(
         assigner=dict(
-            type='GroupHungarianAssigner',
+            type='MonoDGPGroupHungarianAssigner',
             match_costs=[
                 # official eps is 1e-8
                 dict(type='mmdet.FocalLossCost', weight=2.0, eps=1e-8),
-                dict(type='BoxSidesL1Cost', weight=5.0),
+                dict(type='MonoDGPBoxSidesL1Cost', weight=5.0),
                 dict(type='mmdet.IoUCost', iou_mode='giou', weight=2.0),
-                dict(type='Center3DL1Cost', weight=10.0),
+                dict(type='MonoDGPCenter3DL1Cost', weight=10.0),
             ])),
     test_cfg=dict(score_thr=0.2, max_per_img=50))

@@ -75,7 +75,7 @@ from .machine import cpu_model
 from .model_calls import (MONOFLEX_NOTE, TensorForward, build_model,
                           build_optim_wrapper, count_params, load_config,
                           monoflex_head, predict, train_step)
-from .synthetic_batch import camera, make_batch
+from .synthetic_batch import camera, make_batch, trans_mat_stride
 
 __all__ = [
     'BACKENDS', 'OFFICIAL_SHAPE', 'BenchmarkSettings', 'expand_configs',
@@ -223,7 +223,8 @@ def time_calls(fn, runs, warmup, device):
 def measure_latency(model, settings, backend='torch', cfg=None):
     """Inference latencies (s) and peak memory (MiB) of ``backend``."""
     inputs, samples = make_batch(settings.batch, settings.shape, 0,
-                                 settings.device, settings.seed)
+                                 settings.device, settings.seed,
+                                 trans_mat_stride(model))
     model.eval()
     with tempfile.TemporaryDirectory() as tmp, \
             backend_runner(model, backend, settings, cfg, inputs, samples,
@@ -327,7 +328,8 @@ def measure_training(model, cfg, settings):
             results[batch] = dict(skipped='estimated memory does not fit')
             continue
         inputs, samples = make_batch(batch, settings.shape, settings.num_gts,
-                                     settings.device, settings.seed)
+                                     settings.device, settings.seed,
+                                     trans_mat_stride(model))
         try:
             with PeakMemory(settings.device) as mem:
                 times = time_calls(
@@ -380,7 +382,8 @@ def count_macs(model, settings):
 def _count_macs(model, settings):
     from mmengine.analysis import FlopAnalyzer
     inputs, samples = make_batch(settings.batch, settings.shape, 0,
-                                 settings.device, settings.seed)
+                                 settings.device, settings.seed,
+                                 trans_mat_stride(model))
     model.eval()
     wrapper = TensorForward(model, samples)
     macs_torch = count_macs_torch(wrapper, inputs['imgs'])
@@ -456,7 +459,8 @@ def profile(model, cfg, settings, name):
     sort = 'self_cuda_time_total' if settings.device == 'cuda' else \
         'self_cpu_time_total'
     inputs, samples = make_batch(settings.batch, settings.shape, 0,
-                                 settings.device, settings.seed)
+                                 settings.device, settings.seed,
+                                 trans_mat_stride(model))
     model.eval()
     with torch.no_grad():
         predict(model, inputs, samples)  # warm
@@ -468,7 +472,8 @@ def profile(model, cfg, settings, name):
         batch = settings.train_batch[0] if settings.train_batch else 2
         optim_wrapper = build_optim_wrapper(model, cfg)
         inputs, samples = make_batch(batch, settings.shape, settings.num_gts,
-                                     settings.device, settings.seed)
+                                     settings.device, settings.seed,
+                                     trans_mat_stride(model))
         model.train()
         train_step(model, optim_wrapper, inputs, samples)  # warm
         with torch_profile(activities=activities, record_shapes=True) as prof:

@@ -7,7 +7,7 @@ import torch
 
 from .model_calls import (build_optim_wrapper, network_forward,
                           output_tensors, train_step)
-from .synthetic_batch import make_batch
+from .synthetic_batch import make_batch, trans_mat_stride
 
 __all__ = ['KernelCalls', 'compare_outputs', 'train_iterations']
 
@@ -51,7 +51,8 @@ def compare_outputs(model, device, shape, seed=0):
     """
     reference = copy.deepcopy(model).cpu().eval()
     model.eval()
-    inputs, samples = make_batch(1, shape, 0, 'cpu', seed)
+    inputs, samples = make_batch(1, shape, 0, 'cpu', seed,
+                                 trans_mat_stride(model))
     with torch.no_grad():
         expected = output_tensors(network_forward(reference, inputs, samples))
         inputs_dev = dict(imgs=inputs['imgs'].to(device))
@@ -78,7 +79,8 @@ def train_iterations(model, cfg, device, shape, iters, batch, num_gts=4):
     optim_wrapper = build_optim_wrapper(model, cfg)
     losses = []
     for step in range(iters):
-        inputs, samples = make_batch(batch, shape, num_gts, device, step)
+        inputs, samples = make_batch(batch, shape, num_gts, device, step,
+                                     trans_mat_stride(model))
         losses.append(
             float(train_step(model, optim_wrapper, inputs, samples)))
     return losses

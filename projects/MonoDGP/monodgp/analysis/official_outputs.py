@@ -26,10 +26,11 @@ __all__ = ['DEFAULT_CONFIG', 'DEFAULT_ATOL', 'STAGE_ORDER', 'to_cpu',
            'build_plugin_model', 'load_golden', 'make_data_samples',
            'run_plugin', 'class_permutation', 'output_pairs', 'compare']
 
-#: the plugin model config whose weights the golden files hold
+#: the official recipe (its model and its decode), whose weights the golden
+#: files hold
 DEFAULT_CONFIG = osp.join(
     osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__)))), 'configs',
-    '_base_', 'monodgp_r50.py')
+    'monodgp_kitti.py')
 #: largest difference of an output that counts as equal
 DEFAULT_ATOL = 1e-4
 

@@ -10,8 +10,8 @@ ground truth (3D and 2D boxes, the region mask).
 import numpy as np
 import torch
 
-__all__ = ['P2', 'ORI_SHAPE', 'HEATMAP_STRIDE', 'camera', 'make_samples',
-           'make_batch']
+__all__ = ['P2', 'ORI_SHAPE', 'HEATMAP_STRIDE', 'camera', 'trans_mat_stride',
+           'make_samples', 'make_batch']
 
 #: KITTI P2 of the 1242x375 camera, scaled to the input by ``camera``.
 P2 = np.array([[721.5377, 0.0, 609.5593, 44.85728],
@@ -61,7 +61,16 @@ def _gt_fields(num_gts, shape, gen):
     return gt_3d, gt_2d, mask
 
 
-def make_samples(batch, shape, num_gts=0, seed=0):
+def trans_mat_stride(model) -> int:
+    """The stride of the ``trans_mat`` that ``model`` reads: 1 for MonoDGP
+    (original -> input pixels; the synthetic original is the input),
+    :data:`HEATMAP_STRIDE` for the centre-heatmap heads (image -> heatmap)."""
+    from ..monodgp import MonoDGP
+    return 1 if isinstance(model, MonoDGP) else HEATMAP_STRIDE
+
+
+def make_samples(batch, shape, num_gts=0, seed=0,
+                 trans_mat_stride=HEATMAP_STRIDE):
     """Data samples with the metainfo (and ground truth) the heads read.
 
     Args:
@@ -69,6 +78,8 @@ def make_samples(batch, shape, num_gts=0, seed=0):
         shape (tuple[int]): Network input ``(h, w)``; no padding.
         num_gts (int): Ground-truth objects per sample (0 for inference).
         seed (int): Seed of the random ground truth.
+        trans_mat_stride (int): ``trans_mat`` is ``diag(1 / stride, 1 /
+            stride, 1)`` (see :func:`trans_mat_stride`).
 
     Returns:
         list[Det3DDataSample]: The samples.
@@ -87,8 +98,9 @@ def make_samples(batch, shape, num_gts=0, seed=0):
                 pad_shape=shape,
                 batch_input_shape=shape,
                 scale_factor=np.ones(2, dtype=np.float32),
-                # image -> heatmap, as SMOKE's AffineResize(down_ratio=4)
-                trans_mat=np.diag([1 / HEATMAP_STRIDE, 1 / HEATMAP_STRIDE,
+                # SMOKE's AffineResize(down_ratio=4): image -> heatmap;
+                # MonoDGPAffineResize: original -> input pixels
+                trans_mat=np.diag([1 / trans_mat_stride, 1 / trans_mat_stride,
                                    1.0]).astype(np.float32),
                 affine_aug=False,
                 flip=False,
@@ -103,10 +115,12 @@ def make_samples(batch, shape, num_gts=0, seed=0):
     return samples
 
 
-def make_batch(batch, shape, num_gts=0, device='cpu', seed=0):
-    """``({'imgs': tensor}, samples)`` on ``device``."""
+def make_batch(batch, shape, num_gts=0, device='cpu', seed=0,
+               trans_mat_stride=HEATMAP_STRIDE):
+    """``({'imgs': tensor}, samples)`` on ``device`` (arguments as
+    :func:`make_samples`)."""
     gen = torch.Generator().manual_seed(seed)
     imgs = torch.randn(batch, 3, *shape, generator=gen).to(device)
-    samples = make_samples(batch, shape, num_gts, seed)
+    samples = make_samples(batch, shape, num_gts, seed, trans_mat_stride)
     samples = [sample.to(device) for sample in samples]
     return dict(imgs=imgs), samples

@@ -3,7 +3,7 @@
 registries)."""
 from .monodgp_kitti_dataset import MonoDGPKittiDataset
 from .monodgp_waymo_dataset import MonoDGPWaymoDataset
-from .samplers import ResumableSampler
+from .samplers import MonoDGPResumableSampler
 from .transforms import (ImageLoadError, Mixup3D, MonoDGPAffineResize,
                          MonoDGPAlphaTarget, MonoDGPCenterFilter,
                          MonoDGPLabelFilter, MonoDGPLoadImageFromFile,
@@ -17,5 +17,5 @@ __all__ = [
     'MonoDGPPhotoMetricDistortion',
     'MonoDGPRandomFlip3D', 'Mixup3D', 'MonoDGPAlphaTarget',
     'MonoDGPLabelFilter', 'MonoDGPAffineResize', 'MonoDGPRegionMask',
-    'MonoDGPCenterFilter', 'PackMonoDGPInputs', 'ResumableSampler'
+    'MonoDGPCenterFilter', 'PackMonoDGPInputs', 'MonoDGPResumableSampler'
 ]

@@ -6,16 +6,17 @@ from .checkpoint_loader import (CheckpointReadError, UnsafeCheckpointError,
                                 from_weights_only, load_checkpoint_file,
                                 to_weights_only)
 from .checkpoint_match import ForeignCheckpointError, check_checkpoint_matches
-from .hooks import (CheckpointMatchHook, InterruptCheckpointHook,
-                    MidEpochResumeHook, NonFiniteLossError, NonFiniteLossHook)
+from .hooks import (MonoDGPCheckpointMatchHook, MonoDGPInterruptCheckpointHook,
+                    MonoDGPMidEpochResumeHook, NonFiniteLossError,
+                    MonoDGPNonFiniteLossHook)
 from .monodgp_adamw import MonoDGPAdamW
 from .runner import MonoDGPRunner, describe_checkpoint
 
 __all__ = [
     'CheckpointReadError', 'UnsafeCheckpointError', 'from_weights_only',
     'load_checkpoint_file', 'to_weights_only', 'ForeignCheckpointError',
-    'check_checkpoint_matches', 'CheckpointMatchHook',
-    'InterruptCheckpointHook', 'MidEpochResumeHook', 'NonFiniteLossError',
-    'NonFiniteLossHook', 'MonoDGPAdamW', 'MonoDGPRunner',
-    'describe_checkpoint'
+    'check_checkpoint_matches', 'MonoDGPCheckpointMatchHook',
+    'MonoDGPInterruptCheckpointHook', 'MonoDGPMidEpochResumeHook',
+    'NonFiniteLossError', 'MonoDGPNonFiniteLossHook', 'MonoDGPAdamW',
+    'MonoDGPRunner', 'describe_checkpoint'
 ]

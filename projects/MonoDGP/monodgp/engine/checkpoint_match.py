@@ -6,7 +6,7 @@ another model only yields a "missing keys" warning and training starts from
 the initial weights. :func:`check_checkpoint_matches` counts the tensors of
 a checkpoint that fit the model (same name after the ``module.`` prefix is
 stripped, same shape) and raises :class:`ForeignCheckpointError`, naming the
-file and the counts, when too few do (``CheckpointMatchHook`` runs it on
+file and the counts, when too few do (``MonoDGPCheckpointMatchHook`` runs it on
 every checkpoint a run loads).
 """
 import logging

@@ -11,7 +11,7 @@ from .rotate_iou_cpu import (ROTATE_IOU_MODULE, cpu_rotate_iou,
                              cpu_rotate_iou_installed, install_cpu_rotate_iou,
                              rotate_iou_cpu_eval, uninstall_cpu_rotate_iou)
 from .waymo_detection_eval import WaymoDetectionEval, waymo_detection_metrics
-from .waymo_mono_metric import WaymoMonoMetric
+from .waymo_mono_metric import MonoDGPWaymoMetric
 
 __all__ = [
     'MonoDGPKittiMetric', 'write_kitti_result', 'format_kitti_lines',
@@ -20,5 +20,5 @@ __all__ = [
     'official_kitti_anno', 'round_as_written', 'ROTATE_IOU_MODULE',
     'rotate_iou_cpu_eval', 'install_cpu_rotate_iou',
     'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed', 'cpu_rotate_iou',
-    'WaymoMonoMetric', 'WaymoDetectionEval', 'waymo_detection_metrics'
+    'MonoDGPWaymoMetric', 'WaymoDetectionEval', 'waymo_detection_metrics'
 ]

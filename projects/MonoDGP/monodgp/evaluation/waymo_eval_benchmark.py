@@ -1,11 +1,11 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Time :class:`WaymoMonoMetric` beside the official Waymo metric op.
+"""Time :class:`MonoDGPWaymoMetric` beside the official Waymo metric op.
 
 One run builds a synthetic set (:mod:`.waymo_synthetic`), writes it as
 mmdet3d infos plus collected predictions, and times in child processes
 pinned to the same CPU(s):
 
-- the plugin: ``WaymoMonoMetric.compute_metrics`` (reading the infos,
+- the plugin: ``MonoDGPWaymoMetric.compute_metrics`` (reading the infos,
   moving boxes to the vehicle frame, the metric) in this venv;
 - the official op (``py_metrics_ops.detection_metrics``) in the side venv
   of ``waymo_venv_python``, on the boxes the plugin's metric produced;
@@ -24,7 +24,7 @@ import tempfile
 import time
 from typing import Dict, List, Optional, Sequence
 
-from .waymo_mono_metric import WaymoMonoMetric, metric_key
+from .waymo_mono_metric import MonoDGPWaymoMetric, metric_key
 from .waymo_official_op import run_official_op
 from .waymo_synthetic import synthetic_waymo_frames, synthetic_waymo_infos
 
@@ -61,8 +61,8 @@ def time_plugin_metric(ann_file: str, results_file: str, out_file: str,
     thrs = tuple(float(t) for t in vehicle_iou_thrs.split(','))
     with open(results_file, 'rb') as f:
         results = pickle.load(f)
-    metric = WaymoMonoMetric(ann_file=ann_file, vehicle_iou_thrs=thrs,
-                             other_iou_thr=_OTHER_IOU_THR)
+    metric = MonoDGPWaymoMetric(
+        ann_file=ann_file, vehicle_iou_thrs=thrs, other_iou_thr=_OTHER_IOU_THR)
     metric.dataset_meta = dict(classes=['Car', 'Pedestrian', 'Cyclist'])
     rss_before = _peak_rss_mb()
     start = time.perf_counter()
@@ -181,7 +181,7 @@ def format_report(report: Dict, machine: str) -> List[str]:
         f'{machine}', '',
         '| | time (s) | peak memory (MB) | max abs AP/APH diff |',
         '|---|---|---|---|',
-        f'| plugin, `WaymoMonoMetric.compute_metrics` | '
+        f'| plugin, `MonoDGPWaymoMetric.compute_metrics` | '
         f'{plugin["seconds"]:.1f} | {plugin["rss_peak_mb"]:.0f} '
         f'(of which {plugin["rss_before_mb"]:.0f} before the call) | |'
     ]

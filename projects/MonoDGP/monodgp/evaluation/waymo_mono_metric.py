@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Waymo 3D detection AP / APH of front-camera predictions, on the CPU.
 
-:class:`WaymoMonoMetric` moves the camera boxes of the predictions and of
+:class:`MonoDGPWaymoMetric` moves the camera boxes of the predictions and of
 mmdet3d's ``cam_instances`` to the vehicle frame and computes the official
 Waymo detection metric with :mod:`.waymo_detection_eval` (numpy, no
 TensorFlow; the same numbers as the official op), or, given
@@ -48,7 +48,7 @@ from .waymo_detection_eval import (DEFAULT_IOU_THRS, RANGE_BINS,
 from .waymo_official_op import official_waymo_metrics, run_official_op
 
 __all__ = [
-    'WaymoMonoMetric', 'waymo_detection_metrics', 'official_waymo_metrics',
+    'MonoDGPWaymoMetric', 'waymo_detection_metrics', 'official_waymo_metrics',
     'boxes_iou_3d', 'bev_corners', 'bev_intersection',
     'mean_average_precision', 'heading_accuracy', 'camera_to_waymo_boxes',
     'metric_key',
@@ -143,7 +143,7 @@ def _split(arrays: Dict[str, np.ndarray], sizes: Sequence[int]) -> List[dict]:
 
 
 @METRICS.register_module()
-class WaymoMonoMetric(BaseMetric):
+class MonoDGPWaymoMetric(BaseMetric):
     """Waymo AP3D / APH3D of front-camera predictions, on the CPU.
 
     The ground truths are the ``cam_instances[cam_key]`` of ``ann_file``

@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Synthetic Waymo front-camera evaluation sets (ground truth + detections).
 
-Used to time :class:`WaymoMonoMetric` against the official metric op and to
+Used to time :class:`MonoDGPWaymoMetric` against the official metric op and to
 check that both agree. A set exercises every branch of the protocol: the
 three range bins (and objects within centimetres of the 30 / 50 m edges),
 LEVEL_2 objects, missed objects, duplicate detections (among them exact
@@ -12,7 +12,7 @@ detections. Boxes are Waymo boxes (cx, cy, cz, l, w, h, heading), vehicle
 frame, gravity centre, as :func:`waymo_detection_metrics` takes them.
 
 :func:`synthetic_waymo_infos` turns such a set into what
-:class:`WaymoMonoMetric` reads: mmdet3d v1.4 Waymo infos (front-camera
+:class:`MonoDGPWaymoMetric` reads: mmdet3d v1.4 Waymo infos (front-camera
 ``cam_instances`` plus LiDAR ``instances`` with point counts) and the
 collected predictions (camera boxes, scores, labels).
 """
@@ -209,7 +209,7 @@ def synthetic_waymo_infos(preds: List[dict], gts: List[dict],
 
     Returns:
         tuple[dict, list[dict]]: The info dict (``metainfo``, ``data_list``)
-        and, per frame, what :meth:`WaymoMonoMetric.process` collects
+        and, per frame, what :meth:`MonoDGPWaymoMetric.process` collects
         (``sample_idx``, camera ``boxes``, ``scores``, ``labels``).
     """
     labels = np.zeros(max(TYPE_LABELS) + 1, np.int64)

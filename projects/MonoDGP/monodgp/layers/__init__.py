@@ -1,8 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-from .box_aware_deformable_attention import (CPU_SAMPLERS,
-                                             BoxAwareDeformableAttention,
-                                             box6d_to_sampling_box,
-                                             use_cpu_sampler)
+from .box_aware_deformable_attention import (
+    CPU_SAMPLERS, MonoDGPBoxAwareDeformableAttention, box6d_to_sampling_box,
+    use_cpu_sampler)
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 from .monodgp_layers import (AttentionOutputOnly, DepthGuidedDecoder3D,
                              DepthGuidedDecoderLayer3D,
@@ -12,11 +11,11 @@ from .monodgp_layers import (AttentionOutputOnly, DepthGuidedDecoder3D,
                              refine_reference, scale_by_valid_ratios)
 
 __all__ = [
-    'BoxAwareDeformableAttention', 'box6d_to_sampling_box', 'CPU_SAMPLERS',
-    'use_cpu_sampler',
-    'DepthGuidedDecoder3D', 'DepthGuidedDecoderLayer3D', 'VisualDecoder2D',
-    'VisualDecoderLayer2D', 'VisualEncoder', 'VisualEncoderLayer',
-    'group_self_attn_mask', 'refine_reference',
-    'scale_by_valid_ratios', 'multi_scale_deformable_attn_sparse',
-    'AttentionOutputOnly', 'attention_outputs_only'
+    'MonoDGPBoxAwareDeformableAttention', 'box6d_to_sampling_box',
+    'CPU_SAMPLERS', 'use_cpu_sampler', 'DepthGuidedDecoder3D',
+    'DepthGuidedDecoderLayer3D', 'VisualDecoder2D', 'VisualDecoderLayer2D',
+    'VisualEncoder', 'VisualEncoderLayer', 'group_self_attn_mask',
+    'refine_reference', 'scale_by_valid_ratios',
+    'multi_scale_deformable_attn_sparse', 'AttentionOutputOnly',
+    'attention_outputs_only'
 ]

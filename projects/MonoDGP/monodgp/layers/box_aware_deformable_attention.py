@@ -20,8 +20,8 @@ from ..precision import float32
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 
 __all__ = [
-    'BoxAwareDeformableAttention', 'box6d_to_sampling_box', 'CPU_SAMPLERS',
-    'use_cpu_sampler'
+    'MonoDGPBoxAwareDeformableAttention', 'box6d_to_sampling_box',
+    'CPU_SAMPLERS', 'use_cpu_sampler'
 ]
 
 #: CPU implementations of the sampling, by ``cpu_sampler`` name.
@@ -75,7 +75,7 @@ def use_cpu_sampler(model: nn.Module, sampler: str):
 
 
 @MODELS.register_module()
-class BoxAwareDeformableAttention(MultiScaleDeformableAttention):
+class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
     """mmcv ``MultiScaleDeformableAttention`` with MonoDGP's 6-D reference.
 
     A reference with last dimension 6 (cx3d, cy3d, l, r, t, b) scales the

@@ -5,7 +5,7 @@ Modified from mmdet 3.3.0
 ``mmdet/models/layers/transformer/deformable_detr_layers.py``. Both
 decoders refine a reference that starts 2-D (cx, cy) and becomes the 6-D
 box (cx3d, cy3d, l, r, t, b) after the first layer; their cross-attention
-samples around it with :class:`BoxAwareDeformableAttention`.
+samples around it with :class:`MonoDGPBoxAwareDeformableAttention`.
 """
 from typing import List, Optional, Tuple
 
@@ -21,7 +21,7 @@ from mmengine.model import ModuleList
 from torch import Tensor, nn
 
 from ..precision import float32
-from .box_aware_deformable_attention import BoxAwareDeformableAttention
+from .box_aware_deformable_attention import MonoDGPBoxAwareDeformableAttention
 
 __all__ = [
     'VisualEncoderLayer', 'VisualEncoder', 'VisualDecoderLayer2D',
@@ -129,7 +129,8 @@ class VisualDecoderLayer2D(DeformableDetrTransformerDecoderLayer):
     def _init_layers(self) -> None:
         """Initialize self_attn, cross_attn, ffn and norms."""
         self.self_attn = MultiheadAttention(**self.self_attn_cfg)
-        self.cross_attn = BoxAwareDeformableAttention(**self.cross_attn_cfg)
+        self.cross_attn = MonoDGPBoxAwareDeformableAttention(
+            **self.cross_attn_cfg)
         self.embed_dims = self.self_attn.embed_dims
         self.ffn = FFN(**self.ffn_cfg)
         self.norms = ModuleList([
@@ -287,12 +288,13 @@ class DepthGuidedDecoder3D(VisualDecoder2D):
 
 class VisualEncoderLayer(DeformableDetrTransformerEncoderLayer):
     """mmdet's Deformable-DETR encoder layer whose self-attention is
-    :class:`BoxAwareDeformableAttention` (same parameters, faster CPU
+    :class:`MonoDGPBoxAwareDeformableAttention` (same parameters, faster CPU
     sampling)."""
 
     def _init_layers(self) -> None:
         """Initialize self_attn, ffn and norms."""
-        self.self_attn = BoxAwareDeformableAttention(**self.self_attn_cfg)
+        self.self_attn = MonoDGPBoxAwareDeformableAttention(
+            **self.self_attn_cfg)
         self.embed_dims = self.self_attn.embed_dims
         self.ffn = FFN(**self.ffn_cfg)
         self.norms = ModuleList([

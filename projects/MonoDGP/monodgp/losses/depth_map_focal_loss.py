@@ -8,11 +8,11 @@ from torch import Tensor, nn
 
 from ..depth_bins import lid_bin_indices
 
-__all__ = ['DepthMapFocalLoss']
+__all__ = ['MonoDGPDepthMapFocalLoss']
 
 
 @MODELS.register_module()
-class DepthMapFocalLoss(nn.Module):
+class MonoDGPDepthMapFocalLoss(nn.Module):
     """Softmax focal loss over LID depth bins with foreground weighting.
 
     The target map (at the logits' resolution) paints every ground-truth

@@ -6,11 +6,11 @@ import torch
 from mmdet3d.registry import MODELS
 from torch import Tensor, nn
 
-__all__ = ['DimAwareL1Loss']
+__all__ = ['MonoDGPDimAwareL1Loss']
 
 
 @MODELS.register_module()
-class DimAwareL1Loss(nn.Module):
+class MonoDGPDimAwareL1Loss(nn.Module):
     """Relative L1 error rescaled to the magnitude of plain L1.
 
     ``|p - g| / g * c`` per component with the no-grad compensation

@@ -6,11 +6,11 @@ import torch.nn.functional as F
 from mmdet3d.registry import MODELS
 from torch import Tensor, nn
 
-__all__ = ['HeadingBinLoss']
+__all__ = ['MonoDGPHeadingBinLoss']
 
 
 @MODELS.register_module()
-class HeadingBinLoss(nn.Module):
+class MonoDGPHeadingBinLoss(nn.Module):
     """Cross-entropy over the bins plus L1 on the ground-truth bin's
     residual, summed and divided by ``avg_factor``.
 

@@ -6,14 +6,14 @@ import torch
 from mmdet3d.registry import MODELS
 from torch import Tensor, nn
 
-__all__ = ['LaplacianDepthLoss', 'OFFICIAL_SQRT2']
+__all__ = ['MonoDGPLaplacianDepthLoss', 'OFFICIAL_SQRT2']
 
 #: sqrt(2) as the official code writes it.
 OFFICIAL_SQRT2 = 1.4142
 
 
 @MODELS.register_module()
-class LaplacianDepthLoss(nn.Module):
+class MonoDGPLaplacianDepthLoss(nn.Module):
     """``scale * exp(-s) * |Z - Z_gt| + s`` with ``s = log(sigma)``.
 
     mmdet3d's ``UncertainL1Loss`` computes ``exp(-s) * |d| + alpha * s``,

@@ -78,7 +78,8 @@ train_dataloader = dict(
     batch_size=8,
     num_workers=4,
     persistent_workers=True,
-    sampler=dict(type='DefaultSampler', shuffle=True),
+    # resumes mid-epoch with the same data order (MonoDGPMidEpochResumeHook)
+    sampler=dict(type='MonoDGPResumableSampler', shuffle=True),
     dataset=dict(
         type=dataset_type,
         data_root=data_root,

@@ -92,7 +92,8 @@ train_dataloader = dict(
     batch_size=8,
     num_workers=4,
     persistent_workers=True,
-    sampler=dict(type='DefaultSampler', shuffle=True),
+    # resumes mid-epoch with the same data order (MonoDGPMidEpochResumeHook)
+    sampler=dict(type='MonoDGPResumableSampler', shuffle=True),
     dataset=dict(
         ann_file='waymo_infos_train.pkl',
         pipeline=train_pipeline,
@@ -114,7 +115,7 @@ val_dataloader = dict(
 test_dataloader = val_dataloader
 
 val_evaluator = dict(
-    type='WaymoMonoMetric',
+    type='MonoDGPWaymoMetric',
     ann_file=data_root + 'waymo_infos_val.pkl',
     cam_sync_instances=True,
     vehicle_iou_thrs=(0.7, 0.5),

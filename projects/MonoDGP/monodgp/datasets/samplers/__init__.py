@@ -1,5 +1,5 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Data samplers of MonoDGP (registered in mmdet3d's registries)."""
-from .resumable_sampler import ResumableSampler
+from .resumable_sampler import MonoDGPResumableSampler
 
-__all__ = ['ResumableSampler']
+__all__ = ['MonoDGPResumableSampler']

@@ -1,9 +1,9 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """mmengine's ``DefaultSampler`` that can start its next pass mid-way.
 
-:class:`ResumableSampler` skips the first samples of its next pass and
+:class:`MonoDGPResumableSampler` skips the first samples of its next pass and
 calls a function when that pass starts, i.e. just before the first resumed
-sample is loaded; ``MidEpochResumeHook`` uses both to continue a run
+sample is loaded; ``MonoDGPMidEpochResumeHook`` uses both to continue a run
 resumed from a checkpoint written in the middle of an epoch (the skip and
 the restored random state).
 """
@@ -12,11 +12,11 @@ from typing import Callable, Iterator, Optional
 from mmdet3d.registry import DATA_SAMPLERS
 from mmengine.dataset import DefaultSampler
 
-__all__ = ['ResumableSampler']
+__all__ = ['MonoDGPResumableSampler']
 
 
 @DATA_SAMPLERS.register_module()
-class ResumableSampler(DefaultSampler):
+class MonoDGPResumableSampler(DefaultSampler):
     """``DefaultSampler`` whose next pass can skip its first samples.
 
     Same arguments and order as :class:`mmengine.dataset.DefaultSampler`.

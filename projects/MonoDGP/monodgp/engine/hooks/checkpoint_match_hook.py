@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Refuse, in a run, a checkpoint that does not belong to the model.
 
-:class:`CheckpointMatchHook` runs :func:`check_checkpoint_matches` in
+:class:`MonoDGPCheckpointMatchHook` runs :func:`check_checkpoint_matches` in
 ``after_load_checkpoint``, which mmengine calls before it copies the
 weights, for both ``load_from`` and ``resume``.
 """
@@ -14,11 +14,11 @@ from mmengine.model import is_model_wrapper
 
 from ..checkpoint_match import check_checkpoint_matches
 
-__all__ = ['CheckpointMatchHook']
+__all__ = ['MonoDGPCheckpointMatchHook']
 
 
 @HOOKS.register_module()
-class CheckpointMatchHook(Hook):
+class MonoDGPCheckpointMatchHook(Hook):
     """Run :func:`check_checkpoint_matches` on every loaded checkpoint.
 
     Args:

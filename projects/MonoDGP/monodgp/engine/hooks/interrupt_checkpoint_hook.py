@@ -3,7 +3,7 @@
 
 mmengine's runner calls no hook when ``KeyboardInterrupt`` escapes
 ``train_step``, so the last checkpoint is whatever ``CheckpointHook`` wrote
-last. :class:`InterruptCheckpointHook` installs a SIGINT handler for the
+last. :class:`MonoDGPInterruptCheckpointHook` installs a SIGINT handler for the
 duration of ``runner.train()``: the first Ctrl-C only sets a flag, the
 running iteration finishes, and the hook (run last in ``after_train_iter``,
 after the parameter schedulers stepped) saves
@@ -29,7 +29,7 @@ from mmengine.dist import is_main_process
 from mmengine.hooks import Hook
 from mmengine.logging import print_log
 
-__all__ = ['InterruptCheckpointHook', 'worker_init_ignoring_sigint']
+__all__ = ['MonoDGPInterruptCheckpointHook', 'worker_init_ignoring_sigint']
 
 
 def worker_init_ignoring_sigint(worker_id: int,
@@ -46,7 +46,7 @@ def worker_init_ignoring_sigint(worker_id: int,
 
 
 @HOOKS.register_module()
-class InterruptCheckpointHook(Hook):
+class MonoDGPInterruptCheckpointHook(Hook):
     """Save a checkpoint at the end of the iteration Ctrl-C arrived in.
 
     Args:

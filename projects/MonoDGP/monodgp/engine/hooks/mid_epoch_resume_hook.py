@@ -9,16 +9,15 @@ order shifts) and the global RNG restarts from the config seed.
 ``IterBasedTrainLoop`` does fast-forward its dataloader iterator, but the
 RNG is not restored either.
 
-:class:`MidEpochResumeHook` saves the RNG states (python, numpy, torch,
+:class:`MonoDGPMidEpochResumeHook` saves the RNG states (python, numpy, torch,
 cuda) in every checkpoint and, after a mid-epoch resume, makes the train
-sampler (``ResumableSampler``, which can skip the first samples of its next
-pass) skip the consumed samples and restores the RNG right when the first
+sampler (``MonoDGPResumableSampler``, which can skip the first samples of its
+next pass) skip the consumed samples and restores the RNG right when the first
 resumed batch is drawn. With ``num_workers=0`` the resumed run is then
 step-for-step the uninterrupted one; with workers the data order is still
-exact, worker-side augmentation randomness is not. Batch samplers that
-regroup indices (e.g. aspect-ratio grouping) are not covered: skipping
-samples is only equal to skipping batches with the default
-``BatchSampler``.
+exact, worker-side augmentation randomness is not. Batch samplers that regroup
+indices (e.g. aspect-ratio grouping) are not covered: skipping samples is only
+equal to skipping batches with the default ``BatchSampler``.
 """
 import logging
 import random
@@ -32,10 +31,10 @@ from mmengine.hooks import Hook
 from mmengine.logging import print_log
 from mmengine.runner import EpochBasedTrainLoop
 
-from ...datasets.samplers import ResumableSampler
+from ...datasets.samplers import MonoDGPResumableSampler
 from ..checkpoint_loader import from_weights_only
 
-__all__ = ['MidEpochResumeHook', 'get_rng_state', 'set_rng_state']
+__all__ = ['MonoDGPMidEpochResumeHook', 'get_rng_state', 'set_rng_state']
 
 RNG_KEY = 'rng_state'
 
@@ -63,12 +62,12 @@ def set_rng_state(state: dict) -> None:
 
 
 @HOOKS.register_module()
-class MidEpochResumeHook(Hook):
+class MonoDGPMidEpochResumeHook(Hook):
     """Continue a resumed run exactly where its checkpoint was written.
 
     Keep it in ``custom_hooks`` of every run that may be resumed (it also
     writes the RNG state into the checkpoints) and use
-    ``sampler=dict(type='ResumableSampler', shuffle=True)`` in the train
+    ``sampler=dict(type='MonoDGPResumableSampler', shuffle=True)`` in the train
     dataloader of epoch-based runs.
     """
 
@@ -112,13 +111,15 @@ class MidEpochResumeHook(Hook):
                 set_rng_state(self._rng_state)
             return
         sampler = loader.sampler
-        if not isinstance(sampler, ResumableSampler):
+        if not isinstance(sampler, MonoDGPResumableSampler):
             print_log(
                 f'Resumed at iteration {runner.iter}, {done} batches into '
                 f'epoch {runner.epoch + 1}, but the train sampler is '
                 f'{type(sampler).__name__}: mmengine restarts the epoch '
-                'from its first batch. Use ResumableSampler to continue.',
-                logger='current', level=logging.WARNING)
+                'from its first batch. Use MonoDGPResumableSampler to '
+                'continue.',
+                logger='current',
+                level=logging.WARNING)
             return
         on_start = None if self._rng_state is None else partial(
             set_rng_state, self._rng_state)

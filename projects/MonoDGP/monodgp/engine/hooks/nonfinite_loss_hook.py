@@ -4,7 +4,7 @@
 Where the check sits: mmengine's ``BaseModel.train_step`` runs
 ``parse_losses`` and then ``optim_wrapper.update_params(loss)``, which does
 backward and ``optimizer.step()``; ``after_train_iter`` hooks only see the
-log vars after the weights were updated. :class:`NonFiniteLossHook`
+log vars after the weights were updated. :class:`MonoDGPNonFiniteLossHook`
 therefore wraps, for the duration of ``runner.train()``, two bound methods
 of the runner's own objects:
 
@@ -29,7 +29,7 @@ from mmengine.hooks import Hook
 from mmengine.logging import print_log
 from mmengine.model import is_model_wrapper
 
-__all__ = ['NonFiniteLossError', 'NonFiniteLossHook', 'nonfinite_terms']
+__all__ = ['NonFiniteLossError', 'MonoDGPNonFiniteLossHook', 'nonfinite_terms']
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -57,7 +57,7 @@ def nonfinite_terms(log_vars: Optional[Dict]) -> Dict[str, float]:
 
 
 @HOOKS.register_module()
-class NonFiniteLossHook(Hook):
+class MonoDGPNonFiniteLossHook(Hook):
     """Check the loss for NaN / inf before the optimizer step.
 
     Args:
@@ -147,7 +147,8 @@ class NonFiniteLossHook(Hook):
             raise NonFiniteLossError(
                 f'{message}. Training stopped before backward and the '
                 'optimizer step, so the weights are not corrupted; set '
-                '`custom_hooks=[dict(type="NonFiniteLossHook", skip=True)]` '
+                '`custom_hooks=[dict(type="MonoDGPNonFiniteLossHook", '
+                'skip=True)]` '
                 'to skip such steps instead.')
         optim_wrapper.zero_grad()
         self.skipped_iters.append(self._runner.iter)
