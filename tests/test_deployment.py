@@ -1,10 +1,11 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""ONNX export, ONNX Runtime / OpenVINO inference and the numpy decoding.
+"""ONNX export, ONNX Runtime / OpenVINO inference and the decoding of
+their outputs.
 
 A randomly initialised ResNet-18 MonoDGP at 384x128 (a multiple of the
 preprocessor's 64) is exported once per module. The runtime tests need the
 optional packages of ``requirements/deploy.txt`` and skip without them;
-the numpy decoding and the export checks run everywhere.
+the decoding and the export checks run everywhere.
 """
 import os.path as osp
 import re
@@ -61,7 +62,7 @@ def exported(tmp_path_factory):
 
 
 # ------------------------------------------------------ decoding, export
-def test_numpy_decode_equals_the_head():
+def test_runtime_decode_equals_the_head():
     """``decode_detections`` gives ``MonoDGPHead.predict_by_feat``'s
     detections for the same raw outputs (both mappings; the packed
     trans_mat of a random crop, shifted and scaled)."""

@@ -24,7 +24,7 @@ from torch import Tensor, nn
 
 from .layers import refine_reference
 
-__all__ = ['MonoDGPHead', 'original_cam2img']
+__all__ = ['MonoDGPHead', 'original_cam2img', 'decode_queries']
 
 #: Prior probability of the classification bias (DETR-style init).
 CLS_PRIOR_PROB = 0.01
@@ -40,6 +40,43 @@ def original_cam2img(img_meta: dict):
     pipeline resized the image (``cam2img`` is then the resized image's),
     else ``cam2img``."""
     return img_meta.get('ori_cam2img', img_meta['cam2img'])
+
+
+def decode_queries(coder, test_cfg: dict, cls_scores: Tensor, box6d: Tensor,
+                   size_3d: Tensor, depth: Tensor, heading: Tensor,
+                   cam2img: Tensor, img_meta: dict) -> Dict[str, Tensor]:
+    """Detections of one image's queries: the ``max_per_img`` largest
+    (query, class) probabilities, kept where >= ``score_thr``, decoded by
+    ``coder`` (``GeometryErrorCoder.decode``).
+
+    Used by :class:`MonoDGPHead` and by the decoding of exported graphs
+    (``deployment/decode.py``).
+
+    Args:
+        coder (GeometryErrorCoder): The head's coder.
+        test_cfg (dict): ``score_thr`` and ``max_per_img``.
+        cls_scores (Tensor): Logits, (num_queries, num_classes).
+        box6d (Tensor): (num_queries, 6). size_3d (Tensor): (num_queries,
+            3). depth (Tensor): (depth, log_sigma), (num_queries, 2).
+        heading (Tensor): (num_queries, 2 * bins).
+        cam2img (Tensor): Original intrinsics, (3 | 4, 4).
+        img_meta (dict): As ``GeometryErrorCoder.decode``.
+
+    Returns:
+        dict[str, Tensor]: The coder's ``bboxes_3d``, ``bboxes``, ``alpha``
+        plus ``scores`` (``prob * exp(-log_sigma)``) and ``labels``, all
+        (num_dets, ...), ordered by class probability, largest first.
+    """
+    num_classes = cls_scores.size(-1)
+    probs = cls_scores.sigmoid().flatten()
+    probs, index = probs.topk(min(test_cfg['max_per_img'], len(probs)))
+    query, labels = index // num_classes, index % num_classes
+    keep = probs >= test_cfg['score_thr']
+    probs, query, labels = probs[keep], query[keep], labels[keep]
+    decoded = coder.decode(box6d[query], size_3d[query], depth[query, 0],
+                           heading[query], cam2img, img_meta)
+    return dict(decoded, scores=probs * torch.exp(-depth[query, 1]),
+                labels=labels)
 
 
 def _clones(module: nn.Module, num: int) -> nn.ModuleList:
@@ -483,17 +520,11 @@ class MonoDGPHead(BaseModule):
         carry (``MonoDGPKittiMetric(protocol='official')`` writes it);
         the 2D results are the same detections, in the same order.
         """
-        probs = cls_scores.sigmoid().flatten()
-        max_per_img = min(self.test_cfg['max_per_img'], len(probs))
-        probs, index = probs.topk(max_per_img)
-        query, labels = index // self.num_classes, index % self.num_classes
-        keep = probs >= self.test_cfg['score_thr']
-        probs, query, labels = probs[keep], query[keep], labels[keep]
         cam2img = box6d.new_tensor(original_cam2img(img_meta))
-        decoded = self.bbox_coder.decode(box6d[query], size_3d[query],
-                                         depth[query, 0], heading[query],
-                                         cam2img, img_meta)
-        scores = probs * torch.exp(-depth[query, 1])
+        decoded = decode_queries(self.bbox_coder, self.test_cfg, cls_scores,
+                                 box6d, size_3d, depth, heading, cam2img,
+                                 img_meta)
+        scores, labels = decoded['scores'], decoded['labels']
         box_type = img_meta.get('box_type_3d', CameraInstance3DBoxes)
         results_3d = InstanceData(
             bboxes_3d=box_type(

@@ -246,7 +246,7 @@ def backend_runner(model, backend, settings, cfg, inputs, samples, workdir):
 
     ``torch-bf16`` switches ``model.inference_precision`` for the block;
     ``onnxruntime`` / ``openvino`` export the model into ``workdir`` and
-    time a session run plus the numpy decoding of every image.
+    time a session run plus the decoding of every image.
     """
     from ..precision import BF16
     if backend == 'torch':
@@ -272,7 +272,7 @@ def _no_grad_predict(model, inputs, samples):
 
 
 def _runtime_runner(model, backend, settings, cfg, inputs, workdir):
-    """Session run + numpy decoding of the exported ``model``."""
+    """Session run + decoding of the exported ``model``."""
     from ..deployment import (DecodeSettings, decode_detections, export_onnx,
                               open_session)
     shape = tuple(settings.shape)

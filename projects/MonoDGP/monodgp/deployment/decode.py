@@ -1,31 +1,22 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Top-k and box decoding of MonoDGP's raw outputs in numpy.
+"""Detections from the raw outputs of an exported graph.
 
-The outputs of an exported graph (``export_module.py``) become detections
-here, without torch: the same steps as ``MonoDGPHead._predict_single`` and
-``GeometryErrorCoder.decode`` (the official ``extract_dets_from_outputs``
-and ``decode_detections``):
-
-1. class probabilities ``sigmoid(logits)``, the ``max_per_img`` largest
-   (query, class) pairs, kept where the probability is >= ``score_thr``;
-2. normalised coordinates to original pixels (``original_affine`` of the
-   coder: the inverse of the packed ``trans_mat``, or the official image
-   size), the projected centre back-projected with the original intrinsics
-   at the predicted depth, ``y`` moved to the bottom centre;
-3. the observation angle from its bins, ``ry = alpha + atan2(u - cu, fu)``
-   with ``u`` the 2D box centre; the score ``prob * exp(-log_sigma)``.
+The outputs of an exported graph (``export_module.py``) are numpy arrays;
+:func:`decode_detections` runs on them the torch head's own decoding
+(``monodgp_head.decode_queries``: the top-k of class probabilities, the
+threshold, ``GeometryErrorCoder.decode``), so that the runtimes and the
+torch model share one decoding.
 """
-import math
 from typing import Dict
 
 import numpy as np
+import torch
 
-from ..geometry_error_coder import DEFAULT_ORIGINAL_MAPPING, original_affine
+from ..geometry_error_coder import (DEFAULT_ORIGINAL_MAPPING,
+                                    GeometryErrorCoder)
+from ..monodgp_head import DEFAULT_TEST_CFG, decode_queries
 
 __all__ = ['decode_detections', 'DecodeSettings']
-
-#: Smallest decoded 3D size (metres), as ``geometry_error_coder``.
-MIN_BOX_SIZE = 0.0
 
 
 class DecodeSettings:
@@ -48,13 +39,14 @@ class DecodeSettings:
         self.max_per_img = max_per_img
         self.num_heading_bins = num_heading_bins
         self.original_mapping = original_mapping
+        self.coder = GeometryErrorCoder(num_heading_bins=num_heading_bins,
+                                        original_mapping=original_mapping)
 
     @classmethod
     def from_model_cfg(cls, model_cfg: dict,
                        score_thr: float = None) -> 'DecodeSettings':
         """Settings of a MonoDGP ``model`` config (its head, coder and
         ``test_cfg``); ``score_thr`` overrides the config's."""
-        from ..monodgp_head import DEFAULT_TEST_CFG
         head = model_cfg.get('bbox_head', {})
         coder = head.get('bbox_coder', {})
         test_cfg = dict(DEFAULT_TEST_CFG, **(model_cfg.get('test_cfg') or {}))
@@ -67,16 +59,6 @@ class DecodeSettings:
             num_heading_bins=coder.get('num_heading_bins', 12),
             original_mapping=coder.get('original_mapping',
                                        DEFAULT_ORIGINAL_MAPPING))
-
-
-def _sigmoid(x: np.ndarray) -> np.ndarray:
-    return 1.0 / (1.0 + np.exp(-x))
-
-
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """Wrap to [-pi, pi] (one period at most), as the official code."""
-    angle = np.where(angle > math.pi, angle - 2 * math.pi, angle)
-    return np.where(angle < -math.pi, angle + 2 * math.pi, angle)
 
 
 def decode_detections(outputs: Dict[str, np.ndarray], cam2img: np.ndarray,
@@ -101,48 +83,20 @@ def decode_detections(outputs: Dict[str, np.ndarray], cam2img: np.ndarray,
         ``scores`` (num_dets, ); int64 ``labels`` (num_dets, ); ``alphas``
         (num_dets, ). Ordered by class probability, largest first.
     """
-    logits = np.asarray(outputs['cls_scores'], np.float32)
-    probs = _sigmoid(logits).reshape(-1)
-    k = min(settings.max_per_img, probs.size)
-    index = np.argsort(-probs, kind='stable')[:k]
-    probs = probs[index]
-    keep = probs >= settings.score_thr
-    probs, index = probs[keep], index[keep]
-    query, labels = index // settings.num_classes, index % settings.num_classes
-    box6d = np.asarray(outputs['box6d'], np.float32)[query]
-    size_3d = np.asarray(outputs['size_3d'], np.float32)[query]
-    depth, log_sigma = np.asarray(outputs['depth'], np.float32)[query].T
-    heading = np.asarray(outputs['heading'], np.float32)[query]
-
-    affine = original_affine(img_meta, settings.original_mapping)
-
-    def to_original(points):
-        return points @ affine[:, :2].T + affine[:, 2]
-
-    centre = to_original(box6d[:, :2])
-    cx, cy, left, right, top, bottom = box6d.T
-    bboxes = np.stack([cx - left, cy - top, cx + right, cy + bottom], -1)
-    bboxes = to_original(bboxes.reshape(-1, 2, 2)).reshape(-1, 4)
-    cam2img = np.asarray(cam2img, np.float64)
-    fu, fv = cam2img[0, 0], cam2img[1, 1]
-    cu, cv = cam2img[0, 2], cam2img[1, 2]
-    tx = -cam2img[0, 3] / fu if cam2img.shape[1] > 3 else 0.0
-    ty = -cam2img[1, 3] / fv if cam2img.shape[1] > 3 else 0.0
-    x = (centre[:, 0] - cu) * depth / fu + tx
-    y = (centre[:, 1] - cv) * depth / fv + ty + size_3d[:, 0] / 2
-
-    bins = settings.num_heading_bins
-    bin_index = heading[:, :bins].argmax(-1)
-    residual = heading[np.arange(len(heading)), bins + bin_index]
-    alpha = bin_index * (2 * math.pi / bins) + residual
-    alpha = np.where(alpha > math.pi, alpha - 2 * math.pi, alpha)
-    ry = _wrap(alpha + np.arctan2((bboxes[:, 0] + bboxes[:, 2]) / 2 - cu,
-                                  fu))
-    h, w, length = np.maximum(size_3d, MIN_BOX_SIZE).T
-    bboxes_3d = np.stack([x, y, depth, length, h, w, ry], -1)
+    tensors = {
+        key: torch.from_numpy(np.asarray(outputs[key], np.float32))
+        for key in ('cls_scores', 'box6d', 'size_3d', 'depth', 'heading')
+    }
+    test_cfg = dict(score_thr=settings.score_thr,
+                    max_per_img=settings.max_per_img)
+    with torch.no_grad():
+        dets = decode_queries(
+            settings.coder, test_cfg, tensors['cls_scores'], tensors['box6d'],
+            tensors['size_3d'], tensors['depth'], tensors['heading'],
+            torch.from_numpy(np.asarray(cam2img, np.float32)), img_meta)
     return dict(
-        bboxes_3d=bboxes_3d.astype(np.float32),
-        bboxes=bboxes.astype(np.float32),
-        scores=(probs * np.exp(-log_sigma)).astype(np.float32),
-        labels=labels.astype(np.int64),
-        alphas=alpha.astype(np.float32))
+        bboxes_3d=dets['bboxes_3d'].numpy(),
+        bboxes=dets['bboxes'].numpy(),
+        scores=dets['scores'].numpy(),
+        labels=dets['labels'].numpy().astype(np.int64),
+        alphas=dets['alpha'].numpy())

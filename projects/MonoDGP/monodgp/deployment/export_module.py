@@ -26,11 +26,11 @@ name                    shape                       meaning
 ``depth`` (out)         (bs, num_queries, 2)        (depth m, log sigma)
 ======================  ==========================  ====================
 
-``original_height`` is the sample's ``GeometryErrorCoder.original_height``
-(the scale of the geometric depth ``f * H / h``: from its packed
-``trans_mat``, or the original image height in the official mapping), so
-the graph holds no image-to-network mapping; the numpy decoding maps boxes
-with the same coder function (``decode.py``).
+``original_height`` is the sample's ``GeometryErrorCoder.original_height`` (the
+scale of the geometric depth ``f * H / h``: from its packed ``trans_mat``, or
+the original image height in the official mapping), so the graph holds no
+image-to-network mapping; the decoding (decode.py) maps boxes with the same
+coder function (``decode.py``).
 
 :func:`export_onnx` traces it with deformable attention on mmcv's
 ``grid_sample`` path, which ONNX has as a standard operator (``GridSample``,

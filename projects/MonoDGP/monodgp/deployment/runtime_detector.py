@@ -2,12 +2,12 @@
 """An exported MonoDGP graph behind the detector interface of inference.
 
 :class:`RuntimeDetector` has what ``apis.inference`` uses of a torch model
-(``cfg``, ``dataset_meta``, ``test_step``): the config's data
-preprocessor normalises the image, an ONNX Runtime or OpenVINO session
-runs the graph, :func:`decode_detections` (numpy) makes the detections,
-and they come back as the ``Det3DDataSample`` of ``model.test_step``, so
-``tools/infer.py --backend onnxruntime|openvino`` writes the same files as
-the torch model.
+(``cfg``, ``dataset_meta``, ``test_step``): the config's data preprocessor
+normalises the image, an ONNX Runtime or OpenVINO session runs the graph,
+:func:`decode_detections` (the head's decoding) makes the detections, and they
+come back as the ``Det3DDataSample`` of ``model.test_step``, so
+``tools/infer.py --backend onnxruntime|openvino`` writes the same files as the
+torch model.
 """
 import copy
 from typing import List, Optional
