@@ -29,8 +29,8 @@ name                    shape                       meaning
 ``original_height`` is the sample's ``GeometryErrorCoder.original_height`` (the
 scale of the geometric depth ``f * H / h``: from its packed ``trans_mat``, or
 the original image height in the official mapping), so the graph holds no
-image-to-network mapping; the decoding (decode.py) maps boxes with the same
-coder function (``decode.py``).
+image-to-network mapping; the decoding (``decode.py``) maps boxes with the
+coder itself.
 
 :func:`export_onnx` traces it with deformable attention on mmcv's
 ``grid_sample`` path, which ONNX has as a standard operator (``GridSample``,
