@@ -1,10 +1,12 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""The bfloat16 inference switch (``model.inference_precision``).
+"""The bfloat16 switches (``model.inference_precision``,
+``model.train_precision``).
 
 A randomly initialised ResNet-18 MonoDGP on a 128x256 input: bf16 outputs
 are float32 and near the fp32 ones, the float32 regions of
 ``precision.py`` really compute in float32 under autocast, fp32 is
-untouched, and training never autocasts.
+untouched, the inference switch leaves training alone, and a bf16 training
+step gives float32 losses near fp32's and finite gradients.
 """
 import pytest
 import torch
@@ -42,9 +44,9 @@ def test_unknown_precision_refused():
     set_scope()
     cfg = model_cfg()
     cfg.backbone.depth = 18
-    cfg.inference_precision = 'fp16'
-    with pytest.raises(ValueError, match='inference_precision'):
-        MODELS.build(cfg)
+    for key in ('inference_precision', 'train_precision'):
+        with pytest.raises(ValueError, match='precision must be one of'):
+            MODELS.build(dict(cfg, **{key: 'fp16'}))
 
 
 def test_bf16_outputs_float32_and_near_fp32(model):
@@ -118,7 +120,7 @@ def test_fp32_is_untouched_by_the_switch(model):
     assert to_float32({'a': [x]})['a'][0].dtype == torch.float32
 
 
-def test_training_is_never_autocast(model):
+def test_inference_switch_leaves_training_fp32(model):
     model.train()
     model.inference_precision = BF16
     dtypes = []
@@ -133,3 +135,44 @@ def test_training_is_never_autocast(model):
         model.eval()
     assert dtypes == [torch.float32]
     assert all(torch.isfinite(v).all() for v in losses.values())
+
+
+def _train_losses(model, precision):
+    """Losses and gradients of one training step at ``precision``."""
+    model.train()
+    model.train_precision = precision
+    dtypes = []
+    handle = model.backbone.conv1.register_forward_hook(
+        lambda m, a, out: dtypes.append(out.dtype))
+    try:
+        model.zero_grad()
+        torch.manual_seed(0)  # the same dropout masks
+        inputs, samples = make_batch((2, ))
+        losses = model.loss(inputs, samples)
+        sum(losses.values()).backward()
+        grads = {name: p.grad.clone() for name, p in model.named_parameters()
+                 if p.grad is not None}
+    finally:
+        handle.remove()
+        model.train_precision = FP32
+        model.zero_grad()
+        model.eval()
+    return losses, grads, dtypes
+
+
+def test_bf16_training_step(model):
+    fp32, fp32_grads, fp32_dtypes = _train_losses(model, FP32)
+    bf16, bf16_grads, bf16_dtypes = _train_losses(model, BF16)
+    assert fp32_dtypes == [torch.float32]
+    assert bf16_dtypes == [torch.bfloat16]
+    assert bf16.keys() == fp32.keys()
+    for key, value in bf16.items():
+        assert value.dtype == torch.float32, key
+        assert torch.isfinite(value).all(), key
+    total_32 = float(sum(fp32.values()).detach())
+    total_16 = float(sum(bf16.values()).detach())
+    assert total_16 != total_32  # really another precision
+    assert abs(total_16 - total_32) < 0.05 * abs(total_32)
+    assert bf16_grads.keys() == fp32_grads.keys()
+    assert all(torch.isfinite(g).all() for g in bf16_grads.values())
+    assert all(g.dtype == torch.float32 for g in bf16_grads.values())

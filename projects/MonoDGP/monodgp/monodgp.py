@@ -73,7 +73,9 @@ class MonoDGP(Base3DDetector):
         inference_precision (str): ``'fp32'`` (default, as the official
             code) or ``'bf16'``: bfloat16 autocast of the network at
             inference with float32 where precision matters (see
-            ``precision.py``); training is not affected.
+            ``precision.py``).
+        train_precision (str): The same switch for training (the losses
+            are computed in float32 either way); ``'fp32'`` by default.
         train_cfg, test_cfg, data_preprocessor, init_cfg: As mmdet.
     """
 
@@ -92,6 +94,7 @@ class MonoDGP(Base3DDetector):
                  num_feature_levels: int = 4,
                  group_attn_isolated: bool = False,
                  inference_precision: str = FP32,
+                 train_precision: str = FP32,
                  train_cfg: Optional[dict] = None,
                  test_cfg: Optional[dict] = None,
                  data_preprocessor: Optional[dict] = None,
@@ -109,6 +112,7 @@ class MonoDGP(Base3DDetector):
         self.num_feature_levels = num_feature_levels
         self.group_attn_isolated = group_attn_isolated
         self.inference_precision = check_precision(inference_precision)
+        self.train_precision = check_precision(train_precision)
         self.backbone = MODELS.build(backbone)
         self.neck = MODELS.build(
             dict(neck, in_channels=self.backbone_channels()))
@@ -183,11 +187,11 @@ class MonoDGP(Base3DDetector):
     def forward_features(self, batch_inputs: Tensor,
                          batch_data_samples: list) -> Dict:
         """:meth:`extract_feat` then :meth:`forward_transformer`, at the
-        inference precision when not training.
+        training or the inference precision.
 
-        With ``inference_precision='bf16'`` the stages run under bfloat16
-        autocast with a channels-last input (the float32 parts are listed
-        in ``precision.py``); the returned tensors are float32 either way.
+        With ``'bf16'`` the stages run under bfloat16 autocast with a
+        channels-last input (the float32 parts are listed in
+        ``precision.py``); the returned tensors are float32 either way.
 
         Args:
             batch_inputs (Tensor): Has shape (bs, 3, h, w).
@@ -196,10 +200,12 @@ class MonoDGP(Base3DDetector):
         Returns:
             dict: What :meth:`forward_transformer` returns.
         """
-        if self.training or self.inference_precision == FP32:
+        precision = self.train_precision if self.training else \
+            self.inference_precision
+        if precision == FP32:
             return self.forward_transformer(
                 self.extract_feat(batch_inputs), batch_data_samples)
-        with autocast(self.inference_precision, batch_inputs.device.type):
+        with autocast(precision, batch_inputs.device.type):
             batch_inputs = batch_inputs.contiguous(
                 memory_format=torch.channels_last)
             head_inputs = self.forward_transformer(
@@ -415,8 +421,8 @@ class MonoDGP(Base3DDetector):
     # --------------------------------------------------------- interface
     def loss(self, batch_inputs: dict, batch_data_samples: list) -> dict:
         """Losses of a batch (mmdet3d inputs: ``batch_inputs['imgs']``)."""
-        head_inputs = self.forward_transformer(
-            self.extract_feat(batch_inputs['imgs']), batch_data_samples)
+        head_inputs = self.forward_features(batch_inputs['imgs'],
+                                            batch_data_samples)
         losses = self.bbox_head.loss(head_inputs, batch_data_samples)
         return losses
 

@@ -1,5 +1,5 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Inference precision of MonoDGP: float32 (default) or bfloat16 autocast.
+"""Precision of MonoDGP: float32 (default) or bfloat16 autocast.
 
 ``MonoDGP(inference_precision='bf16')`` (``--cfg-options
 model.inference_precision=bf16``) runs the backbone, the input projection,
@@ -21,8 +21,11 @@ in float32 with :func:`float32`:
 - the whole prediction head: class, box, size, heading and depth branches
   and the geometry-error depth ``f * H / h + Z_err``.
 
-Training is never autocast by this switch (mmengine's ``AmpOptimWrapper``
-is the training-side switch).
+``train_precision='bf16'`` does the same in training (mmengine's
+``AmpOptimWrapper`` needs a GPU): the forward pass is autocast with the same
+float32 parts, the losses are computed in float32, and the gradients flow
+back through the bfloat16 ops; no loss scaling (bfloat16 has float32's
+exponent range).
 """
 import contextlib
 from typing import Any, Callable
@@ -47,7 +50,7 @@ def check_precision(precision: str) -> str:
         ValueError: For any other value.
     """
     if precision not in PRECISIONS:
-        raise ValueError(f'inference_precision must be one of {PRECISIONS}, '
+        raise ValueError(f'the precision must be one of {PRECISIONS}, '
                          f'got {precision!r}')
     return precision
 
