@@ -256,6 +256,14 @@ def test_tool_writes_official_result_lines(workdir, tmp_path):
         delta = values[13] - (alpha + math.atan2((x1 + x2) / 2 - cu, fu))
         assert abs(math.remainder(delta, 2 * math.pi)) < 0.011
     check_pictures(out)
+    # --fuse-conv-bn: the same detections, up to the files' rounding
+    fused = tmp_path / 'fused'
+    assert run_tool(workdir, fused, '--score-thr', '0',
+                    '--fuse-conv-bn').returncode == 0
+    fused_rows = read_result(fused / '000007.txt')
+    assert [name for name, _ in fused_rows] == [name for name, _ in rows]
+    np.testing.assert_allclose([v for _, v in fused_rows],
+                               [v for _, v in rows], atol=0.011)
 
 
 def test_tool_writes_mmdet3d_result_lines(workdir, tmp_path):

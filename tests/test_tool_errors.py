@@ -82,6 +82,16 @@ def test_score_thr_is_the_models_class_probability_threshold():
     assert cfg.default_hooks.visualization.score_thr == 0.3
 
 
+def test_fuse_conv_bn_adds_the_hook():
+    cfg = cfg_for_testing(Config.fromfile(DEMO_CONFIG), 'c.pth',
+                          fuse_conv_bn=True)
+    assert cfg.custom_hooks[-1] == dict(type='MonoDGPFuseConvBNHook')
+    assert len(cfg.custom_hooks) == len(
+        Config.fromfile(DEMO_CONFIG).custom_hooks) + 1
+    cfg = cfg_for_testing(Config.fromfile(DEMO_CONFIG), 'c.pth')
+    assert all(h.type != 'MonoDGPFuseConvBNHook' for h in cfg.custom_hooks)
+
+
 def test_empty_picture_folder_is_reported(tmp_path):
     cfg = cfg_for_testing(Config.fromfile(DEMO_CONFIG), 'c.pth')
     (tmp_path / 'pics').mkdir()

@@ -4,6 +4,7 @@
     python tools/infer.py IMAGE --calib CALIB --config CONFIG \
         --checkpoint CKPT --out-dir DIR [--score-thr T] [--device cpu] \
         [--trust-checkpoint] [--cfg-options model.backbone.depth=18 ...]
+        [--fuse-conv-bn]
         [--backend torch|onnxruntime|openvino|openvino-bf16] [--threads N]
     python tools/infer.py IMAGE --calib-matrix FX 0 CX 0 FY CY 0 0 1 ...
 
@@ -94,6 +95,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         'the model\'s own threshold, officially 0.2)')
     parser.add_argument('--device', default='cpu', help='torch device')
     parser.add_argument(
+        '--fuse-conv-bn', action='store_true',
+        help='torch backend: fold batch norms into their convolutions '
+        '(faster, same outputs up to float rounding)')
+    parser.add_argument(
         '--trust-checkpoint', action='store_true',
         help='read the checkpoint with the full pickle (runs its code): '
         'only for files you trust')
@@ -123,6 +128,9 @@ def main(argv=None) -> dict:
         model = init_model(args.config, args.checkpoint, args.device,
                            args.cfg_options, args.score_thr,
                            args.trust_checkpoint)
+        if args.fuse_conv_bn:
+            from mmcv.cnn import fuse_conv_bn
+            fuse_conv_bn(model)
     else:
         model = init_runtime_model(args.config, args.checkpoint,
                                    args.backend, args.cfg_options,

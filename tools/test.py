@@ -3,8 +3,8 @@
 
     python tools/test.py CONFIG CHECKPOINT [--work-dir DIR] [--show-dir DIR]
         [--score-thr T] [--format-only --submission-dir DIR]
-        [--trust-checkpoint] [--cfg-options k=v ...] [--launcher ...]
-        [--debug]
+        [--fuse-conv-bn] [--trust-checkpoint] [--cfg-options k=v ...]
+        [--launcher ...] [--debug]
 
 ``--score-thr T`` keeps the detections whose class probability is at least
 T (the same definition as ``tools/infer.py``). For a model with its own
@@ -55,6 +55,10 @@ def parse_args(argv=None):
     parser.add_argument(
         '--submission-dir', help='where --format-only writes the txt files')
     parser.add_argument(
+        '--fuse-conv-bn', action='store_true',
+        help='fold batch norms into their convolutions (faster, same '
+        'outputs up to float rounding)')
+    parser.add_argument(
         '--trust-checkpoint', action='store_true',
         help='read the checkpoint with the full pickle (runs its code): '
         'only for files you trust')
@@ -74,7 +78,8 @@ def build_cfg(args) -> Config:
     """The config with the command-line switches applied."""
     return cfg_for_testing(load_cfg(args), args.checkpoint, args.score_thr,
                            args.show, args.show_dir, args.wait_time,
-                           args.task, args.format_only, args.submission_dir)
+                           args.task, args.format_only, args.submission_dir,
+                           args.fuse_conv_bn)
 
 
 def main(argv=None):

@@ -15,7 +15,8 @@ Usage::
         [--device cpu|cuda] [--shape 384 1280] [--batch 1] [--threads N]
         [--runs 20] [--warmup 3] [--train-batch 2 8] [--train-runs 3]
         [--no-train] [--no-flops] [--json PATH] [--profile DIR]
-        [--backend torch torch-bf16 onnxruntime openvino openvino-bf16]
+        [--backend torch torch-bf16 torch-fused torch-bf16-fused onnxruntime
+         openvino openvino-bf16]
         [--official [OFFICIAL_DIR]] [--official-harness PATH]
 """
 import argparse

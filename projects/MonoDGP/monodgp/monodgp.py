@@ -189,9 +189,11 @@ class MonoDGP(Base3DDetector):
         """:meth:`extract_feat` then :meth:`forward_transformer`, at the
         training or the inference precision.
 
-        With ``'bf16'`` the stages run under bfloat16 autocast with a
-        channels-last input (the float32 parts are listed in
-        ``precision.py``); the returned tensors are float32 either way.
+        At inference, and in bf16 training, the input is channels-last
+        (oneDNN's convolutions run faster on it; same values). With
+        ``'bf16'`` the stages run under bfloat16 autocast (the float32
+        parts are listed in ``precision.py``); the returned tensors are
+        float32 either way.
 
         Args:
             batch_inputs (Tensor): Has shape (bs, 3, h, w).
@@ -202,12 +204,15 @@ class MonoDGP(Base3DDetector):
         """
         precision = self.train_precision if self.training else \
             self.inference_precision
+        if precision == FP32 and self.training:
+            return self.forward_transformer(
+                self.extract_feat(batch_inputs), batch_data_samples)
+        batch_inputs = batch_inputs.contiguous(
+            memory_format=torch.channels_last)
         if precision == FP32:
             return self.forward_transformer(
                 self.extract_feat(batch_inputs), batch_data_samples)
         with autocast(precision, batch_inputs.device.type):
-            batch_inputs = batch_inputs.contiguous(
-                memory_format=torch.channels_last)
             head_inputs = self.forward_transformer(
                 self.extract_feat(batch_inputs), batch_data_samples)
         return to_float32(head_inputs)

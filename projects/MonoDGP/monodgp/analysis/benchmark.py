@@ -39,7 +39,10 @@ is already normalised). :func:`benchmark_config` measures, per config:
 * ``backends``: inference latency of every backend of
   :data:`BACKENDS` asked for (MonoDGP configs): ``torch``
   (``model.predict``, fp32), ``torch-bf16`` (the same with
-  ``model.inference_precision='bf16'``), ``onnxruntime`` / ``openvino``
+  ``model.inference_precision='bf16'``), ``torch-fused`` /
+  ``torch-bf16-fused`` (the same on a copy whose batch norms mmcv's
+  ``fuse_conv_bn`` folded into the convolutions, as ``tools/test.py
+  --fuse-conv-bn``), ``onnxruntime`` / ``openvino``
   (the model exported to ONNX in float32, one session run plus the numpy
   decoding of ``deployment.decode_detections``), ``openvino-bf16`` (the
   same graph in OpenVINO's bfloat16). The top-level ``latency_*`` keys are
@@ -51,6 +54,7 @@ runs and warm-up (its input is the same 384x1280 KITTI-shaped batch of 1;
 its time is the raw forward, the plugin's includes the decoding).
 """
 import contextlib
+import copy
 import dataclasses
 import gc
 import glob
@@ -84,8 +88,10 @@ __all__ = [
     'benchmark_config', 'official_latency', 'environment'
 ]
 
-#: what runs inference: torch fp32, torch bf16 autocast, exported graphs
-BACKENDS = ('torch', 'torch-bf16', 'onnxruntime', 'openvino', 'openvino-bf16')
+#: what runs inference: torch fp32, torch bf16 autocast (each also with the
+#: batch norms folded into the convolutions), exported graphs
+BACKENDS = ('torch', 'torch-bf16', 'torch-fused', 'torch-bf16-fused',
+            'onnxruntime', 'openvino', 'openvino-bf16')
 #: the only input the official harness times (batch 1, KITTI-shaped)
 OFFICIAL_SHAPE = (384, 1280)
 
@@ -245,10 +251,19 @@ def backend_runner(model, backend, settings, cfg, inputs, samples, workdir):
     """A no-argument callable that runs one inference with ``backend``.
 
     ``torch-bf16`` switches ``model.inference_precision`` for the block;
-    ``onnxruntime`` / ``openvino`` export the model into ``workdir`` and
-    time a session run plus the decoding of every image.
+    ``*-fused`` run a copy with the batch norms folded; ``onnxruntime`` /
+    ``openvino`` export the model into ``workdir`` and time a session run
+    plus the decoding of every image.
     """
     from ..precision import BF16
+    if backend.endswith('-fused'):
+        from mmcv.cnn import fuse_conv_bn
+        fused = copy.deepcopy(model).eval()
+        fuse_conv_bn(fused)
+        with backend_runner(fused, backend[:-len('-fused')], settings, cfg,
+                            inputs, samples, workdir) as run:
+            yield run
+        return
     if backend == 'torch':
         yield lambda: _no_grad_predict(model, inputs, samples)
         return

@@ -143,12 +143,18 @@ def cfg_for_testing(cfg: Config,
                     wait_time: float = 2,
                     task: str = 'mono_det',
                     format_only: bool = False,
-                    submission_dir: Optional[str] = None) -> Config:
+                    submission_dir: Optional[str] = None,
+                    fuse_conv_bn: bool = False) -> Config:
     """``cfg`` with the switches of ``tools/test.py``, changed in place:
-    the checkpoint, ``score_thr`` (module docstring), the pictures and the
-    KITTI submission files (``format_only``, into ``submission_dir``)."""
+    the checkpoint, ``score_thr`` (module docstring), the pictures, the
+    KITTI submission files (``format_only``, into ``submission_dir``) and
+    the conv + batch-norm folding (``MonoDGPFuseConvBNHook``)."""
     cfg.load_from = checkpoint
     apply_score_thr(cfg, score_thr)
+    if fuse_conv_bn:
+        cfg.custom_hooks = list(cfg.get('custom_hooks', [])) + [
+            dict(type='MonoDGPFuseConvBNHook')
+        ]
     if show or show_dir:
         cfg = trigger_visualization_hook(cfg, score_thr, show, show_dir,
                                          wait_time, task)
