@@ -42,8 +42,8 @@ train_pipeline = [
     *load_pipeline,
     # official: MonoDGPPhotoMetricDistortion here and Mixup3D (prob 0.5)
     # after the flip; left out, as the random crop below: the short
-    # schedule underfits (train AP ~ val AP) and the distortion was 18 ms
-    # of a sample's 40 ms loading
+    # schedule underfits (train AP ~ val AP) and the distortion is a large
+    # part of a sample's loading time
     dict(type='MonoDGPRandomFlip3D', flip_ratio_bev_horizontal=0.5),
     dict(type='MonoDGPAlphaTarget'),
     dict(
@@ -69,10 +69,10 @@ test_pipeline = [  # mmdet3d's loader name, as kitti-mono3d-monodgp.py
 embed_dims = 128  # official: 256
 num_layers = 2  # official: 3 (encoder, 2D decoder, 3D decoder)
 # official dropout 0.1 everywhere; none here: the short schedule underfits
-# and the Bernoulli masks were 9 % of a training step on CPU
+# and the Bernoulli masks cost CPU time
 ffn_cfg = dict(embed_dims=embed_dims, feedforward_channels=256, ffn_drop=0.0)
 attn_cfg = dict(embed_dims=embed_dims, num_heads=8, dropout=0.0)
-# official: 4 sampling points; 2 make a CPU step 20 % faster (the sparse
+# official: 4 sampling points; 2 make a CPU step cheaper (the sparse
 # sampler's backward is its largest cost)
 deform_cfg = dict(
     embed_dims=embed_dims, num_levels=4, num_points=2, dropout=0.0)

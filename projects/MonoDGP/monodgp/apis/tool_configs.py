@@ -205,8 +205,8 @@ def cfg_for_demo(cfg: Config,
     ``cfg_options``."""
     optimizer = cfg.optim_wrapper.optimizer
     if optimizer.type == 'AdamW' and fused_adamw:
-        # one kernel instead of a loop over ~330 tensors: ~30 ms of a
-        # ~1 s CPU step (the config itself stays valid for torch < 2.4)
+        # one kernel instead of a loop over every parameter tensor (the
+        # config itself stays valid for torch < 2.4)
         optimizer.setdefault('fused', True)
     root = data_root.rstrip('/') + '/'
     for loader in ('train_dataloader', 'test_dataloader'):

@@ -86,8 +86,8 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
 
     Args:
         cpu_sampler (str): CPU implementation of the sampling: ``'sparse'``
-            (one CSR x dense product; 3-4x faster than mmcv's fallback
-            here) or ``'grid_sample'`` (mmcv's fallback, the official
+            (one CSR x dense product, the faster one on CPU: README,
+            Benchmarks) or ``'grid_sample'`` (mmcv's fallback, the official
             code's CPU path). Both compute the same values up to float
             rounding; CUDA tensors always use mmcv's kernel.
         **kwargs: Arguments of mmcv's ``MultiScaleDeformableAttention``.

@@ -3,8 +3,8 @@
 
 mmcv 2.1.0 has no CPU kernel for deformable attention; its PyTorch fallback
 (``multi_scale_deformable_attn_pytorch``) runs ``grid_sample`` level by
-level, stacks the samples and reduces them with the attention weights. That
-fallback is ~30 % of MonoDGP's CPU inference time. Here the bilinear
+level, stacks the samples and reduces them with the attention weights, a
+large share of MonoDGP's CPU inference time. Here the bilinear
 corner weights times the attention weights form a sparse matrix ``A`` of
 shape (bs * num_queries * num_heads, bs * num_keys * num_heads) with exactly
 ``num_levels * num_points * 4`` entries per row, so the whole sampling and
