@@ -112,8 +112,8 @@ class _RowSparseMatmul(Function):
             grad_weights = torch.sparse.sampled_addmm(
                 matrix, grad_out, dense.t(), beta=0.0).values()
         if ctx.needs_input_grad[3]:
-            # A^T in CSR form: a stable sort by column (COO x dense and
-            # CSR.t() x dense products are single-threaded and 2-3x slower)
+            # A^T in CSR form: a stable sort by column (torch's COO x dense
+            # and CSR.t() x dense products are single-threaded on CPU)
             sorted_cols, order = torch.sort(cols, stable=True)
             counts = torch.bincount(sorted_cols, minlength=dense.shape[0])
             crow_t = torch.zeros(
