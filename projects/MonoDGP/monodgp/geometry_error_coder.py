@@ -30,6 +30,7 @@ from mmdet.models.task_modules import BaseBBoxCoder
 from mmdet3d.registry import TASK_UTILS
 from torch import Tensor
 
+from .angles import wrap_angle
 from .errors import InputError
 
 __all__ = [
@@ -116,12 +117,6 @@ def original_height(img_meta: dict,
         return float(img_meta['ori_shape'][0])
     return float(original_affine(img_meta, mapping)[1, 1] /
                  img_meta.get('crop_scale', 1.0))
-
-
-def wrap_angle(angle: Tensor) -> Tensor:
-    """Wrap to [-pi, pi] as the official code (one period at most)."""
-    angle = torch.where(angle > math.pi, angle - 2 * math.pi, angle)
-    return torch.where(angle < -math.pi, angle + 2 * math.pi, angle)
 
 
 @TASK_UTILS.register_module()

@@ -52,6 +52,7 @@ import torch
 
 from .engine.checkpoint_loader import load_checkpoint_file
 from .errors import InputError
+from .kitti_io import MONO3D_CLASSES
 
 __all__ = [
     'OfficialCheckpointError', 'OFFICIAL_REPO', 'OFFICIAL_COMMIT',
@@ -69,7 +70,7 @@ OFFICIAL_COMMIT = 'aa059a1'
 #: Official class order (``cls2id`` of the official KITTI dataset).
 OFFICIAL_CLASSES = ('Pedestrian', 'Car', 'Cyclist')
 #: The plugin's class order: mmdet3d's ``KittiDataset`` classes.
-PLUGIN_CLASSES = ('Pedestrian', 'Cyclist', 'Car')
+PLUGIN_CLASSES = MONO3D_CLASSES
 #: Plugin class row ``k`` is official row ``CLASS_PERMUTATION[k]``, i.e.
 #: ``OFFICIAL_CLASSES.index(PLUGIN_CLASSES[k])``.
 CLASS_PERMUTATION = (0, 2, 1)

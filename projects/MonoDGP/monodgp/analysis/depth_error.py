@@ -13,11 +13,13 @@ from typing import Dict, List, Sequence
 
 import numpy as np
 
+from ..kitti_io import MONO3D_CLASSES
+
 __all__ = ['CLASSES', 'PREFIX', 'COLUMNS', 'move_along_rays',
            'instances_as_result', 'noisy_car_predictions', 'depth_error_ap',
            'format_table']
 
-CLASSES = ['Pedestrian', 'Cyclist', 'Car']  # mmdet3d's KITTI order
+CLASSES = list(MONO3D_CLASSES)  # mmdet3d's KITTI order
 #: ``KittiMetric`` key prefix of the Car APs
 PREFIX = 'pred_instances_3d/KITTI/Car_'
 #: (column title, key suffix) of the APs :func:`depth_error_ap` returns

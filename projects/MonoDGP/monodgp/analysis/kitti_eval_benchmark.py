@@ -15,13 +15,14 @@ from collections import defaultdict
 
 import numpy as np
 
+from ..kitti_io import EVAL_CLASSES
 from .synthetic_batch import ORI_SHAPE, P2
 
 __all__ = ['CLASSES', 'project_boxes', 'random_objects', 'make_anno',
            'synthesize', 'StageTimer']
 
 IMG_H, IMG_W = ORI_SHAPE
-CLASSES = ['Car', 'Pedestrian', 'Cyclist']
+CLASSES = list(EVAL_CLASSES)
 CLASS_PROB = [0.72, 0.18, 0.10]
 # mean (l, h, w) and std per class, roughly KITTI's label statistics
 DIMS = {

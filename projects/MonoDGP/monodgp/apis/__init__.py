@@ -11,11 +11,11 @@ from .inference import (DEFAULT_CLASSES, CalibError, ImageLoadError,
                         draw_bev_boxes, draw_image_boxes, infer_and_save,
                         inference_mono_image, init_model, init_runtime_model,
                         kitti_result_lines,
-                        load_cam2img, parse_calib_file, read_image,
+                        load_cam2img, read_cam2img_file, read_image,
                         result_protocol, write_kitti_result)
 
 __all__ = [
-    'CalibError', 'cam2img_from_numbers', 'parse_calib_file', 'load_cam2img',
+    'CalibError', 'cam2img_from_numbers', 'read_cam2img_file', 'load_cam2img',
     'init_model', 'init_runtime_model', 'build_pipeline_input',
     'inference_mono_image',
     'kitti_result_lines', 'write_kitti_result', 'result_protocol',

@@ -48,9 +48,10 @@ from ..evaluation import (MMDET3D_PROTOCOL, OFFICIAL_KITTI_LINE,
                           OFFICIAL_PROTOCOL, PROTOCOLS, format_kitti_lines,
                           official_kitti_anno)
 from ..intrinsics import CalibError, check_image_fits, check_intrinsics
+from ..kitti_io import CAM_KEY, MONO3D_CLASSES
 
 __all__ = [
-    'CalibError', 'cam2img_from_numbers', 'parse_calib_file', 'load_cam2img',
+    'CalibError', 'cam2img_from_numbers', 'read_cam2img_file', 'load_cam2img',
     'init_model', 'init_runtime_model', 'build_pipeline_input',
     'inference_mono_image',
     'kitti_result_lines', 'write_kitti_result', 'result_protocol',
@@ -60,15 +61,13 @@ __all__ = [
 ]
 
 #: Class names of the MonoDGP KITTI configs (the logits' order).
-DEFAULT_CLASSES = ('Pedestrian', 'Cyclist', 'Car')
+DEFAULT_CLASSES = MONO3D_CLASSES
 #: Keys of a KITTI calib file holding the left colour camera's projection:
 #: ``P2`` (object benchmark) or ``P_rect_02`` (raw ``calib_cam_to_cam``).
-CALIB_KEYS = ('P2', 'P_rect_02')
+CAM2IMG_KEYS = ('P2', 'P_rect_02')
 #: Metric whose ``protocol`` argument chooses the result lines (its
 #: default is the official protocol; other metrics score as mmdet3d's).
 PROTOCOL_METRIC = 'MonoDGPKittiMetric'
-#: Camera key of the KITTI mono infos.
-CAM_KEY = 'CAM2'
 #: BEV canvas size in pixels and pixels per metre (60 m ahead, +-30 m).
 BEV_SHAPE = 900
 BEV_SCALE = 15
@@ -134,7 +133,7 @@ def _keyed_lines(text: str) -> dict:
     return lines
 
 
-def parse_calib_file(path: str) -> np.ndarray:
+def read_cam2img_file(path: str) -> np.ndarray:
     """The 4x4 ``cam2img`` of a calibration text file.
 
     Accepts a KITTI calib file (its ``P2:`` or ``P_rect_02:`` line) or a
@@ -170,13 +169,13 @@ def parse_calib_file(path: str) -> np.ndarray:
 
 def _cam2img_from_keyed(keyed: dict, path: str) -> np.ndarray:
     """``cam2img`` of the P2 line of a KITTI calib file."""
-    for key in CALIB_KEYS:
+    for key in CAM2IMG_KEYS:
         if key in keyed:
             source = f'Calibration file {path!r}, line {key!r}'
             return cam2img_from_numbers(
                 _parse_numbers(keyed[key], source), source)
     raise CalibError(
-        f'Calibration file {path!r} has no {" or ".join(CALIB_KEYS)} line '
+        f'Calibration file {path!r} has no {" or ".join(CAM2IMG_KEYS)} line '
         f'(found: {", ".join(sorted(keyed)) or "none"})')
 
 
@@ -186,7 +185,7 @@ def load_cam2img(calib: Optional[str] = None,
 
     Args:
         calib (str, optional): Calibration file, see
-            :func:`parse_calib_file`.
+            :func:`read_cam2img_file`.
         matrix (Sequence[float], optional): 9 or 12 numbers, row by row.
 
     Returns:
@@ -200,7 +199,7 @@ def load_cam2img(calib: Optional[str] = None,
             'Give exactly one of a calibration file (--calib) or a matrix '
             '(--calib-matrix)')
     if calib is not None:
-        return parse_calib_file(calib)
+        return read_cam2img_file(calib)
     return cam2img_from_numbers(matrix, '--calib-matrix')
 
 

@@ -45,30 +45,19 @@ from PIL import Image
 from shapely.geometry import MultiPoint, Polygon
 from shapely.geometry import box as shapely_box
 
-from ..errors import InputError
 from ..intrinsics import check_image_fits, check_intrinsics
+from ..kitti_io import (CAM_KEY, CAM_KEYS, KITTI_CLASSES, KittiFormatError,
+                        check_file, file_location, parse_calib_file,
+                        read_fields, to_floats)
 
 __all__ = [
-    'KITTI_CLASSES', 'KittiFormatError', 'read_imageset_file',
-    'parse_calib_file', 'parse_label_file', 'compute_difficulty',
+    'read_imageset_file', 'parse_label_file', 'compute_difficulty',
     'read_image_size', 'build_images_info', 'build_lidar_points_info',
     'build_instances', 'build_cam_instances', 'build_metainfo',
     'get_frame_info', 'create_kitti_mono_infos'
 ]
 
-KITTI_CLASSES = ('Pedestrian', 'Cyclist', 'Car', 'Van', 'Truck',
-                 'Person_sitting', 'Tram', 'Misc')
 DONT_CARE = 'DontCare'
-CALIB_KEYS = {
-    'P0': 12,
-    'P1': 12,
-    'P2': 12,
-    'P3': 12,
-    'R0_rect': 9,
-    'Tr_velo_to_cam': 12,
-    'Tr_imu_to_velo': 12
-}
-CAM_KEYS = ('CAM0', 'CAM1', 'CAM2', 'CAM3')
 # occlusion states kept in cam_instances (mmdet3d's ``occluded`` argument).
 CAM_OCCLUSION = (0, 1, 2, 3)
 SPLITS = ('train', 'val', 'trainval', 'test')
@@ -81,48 +70,14 @@ MAX_TRUNCATION = (0.15, 0.3, 0.5)
 BOTTOM_TO_GRAVITY = np.array([0.5, 0.5, 0.5]) - np.array([0.5, 1.0, 0.5])
 
 
-class KittiFormatError(InputError, ValueError):
-    """A KITTI input file is missing or malformed.
-
-    The message names the file and, where one applies, the line number.
-    """
-
-
-def _where(path: str, lineno: Optional[int] = None) -> str:
-    """Format a ``file[:line]`` location for error messages."""
-    return f'{path}:{lineno}' if lineno is not None else str(path)
-
-
-def _check_file(path: str, kind: str, listed_in: Optional[str]) -> None:
-    """Raise :class:`KittiFormatError` if ``path`` is not a file."""
-    if not osp.isfile(path):
-        ref = f' (listed in {listed_in})' if listed_in else ''
-        raise KittiFormatError(f'{path}: {kind} file not found{ref}')
-
-
-def _read_lines(path: str) -> List[Tuple[int, List[str]]]:
-    """Read the non-blank lines of a text file as (1-based lineno, fields)."""
-    with open(path, 'r') as f:
-        lines = f.read().splitlines()
-    return [(i, line.split()) for i, line in enumerate(lines, 1)
-            if line.strip()]
-
-
-def _to_floats(fields: Sequence[str], path: str, lineno: int) -> List[float]:
-    """Convert string fields to floats, naming the line on failure."""
-    try:
-        return [float(v) for v in fields]
-    except ValueError as e:
-        raise KittiFormatError(f'{_where(path, lineno)}: {e}') from None
-
-
 def _read_imageset(path: str) -> List[Tuple[int, int]]:
     """Read an ImageSets file as a list of (frame id, line number)."""
     ids = []
-    for lineno, fields in _read_lines(path):
+    for lineno, fields in read_fields(path):
         if len(fields) != 1 or not fields[0].isdigit():
             raise KittiFormatError(
-                f'{_where(path, lineno)}: expected one integer frame id, '
+                f'{file_location(path, lineno)}: expected one integer frame '
+                'id, '
                 f'got {" ".join(fields)!r}')
         ids.append((int(fields[0]), lineno))
     return ids
@@ -138,48 +93,6 @@ def read_imageset_file(path: str) -> List[int]:
         list[int]: The frame ids in file order.
     """
     return [idx for idx, _ in _read_imageset(path)]
-
-
-def _extend_matrix(mat: np.ndarray) -> np.ndarray:
-    """Pad a 3x3 or 3x4 matrix to a 4x4 homogeneous one."""
-    out = np.eye(4, dtype=np.float64)
-    out[:mat.shape[0], :mat.shape[1]] = mat
-    return out
-
-
-def parse_calib_file(path: str,
-                     listed_in: Optional[str] = None) -> Dict[str, np.ndarray]:
-    """Parse a KITTI object ``calib/*.txt`` file.
-
-    Args:
-        path (str): Path of the calibration file.
-        listed_in (str, optional): Where the frame was listed (used in the
-            message of a missing-file error). Defaults to None.
-
-    Returns:
-        dict[str, np.ndarray]: ``P0``-``P3``, ``R0_rect``, ``Tr_velo_to_cam``
-        and ``Tr_imu_to_velo``, each as a float64 4x4 matrix.
-
-    Raises:
-        KittiFormatError: If the file is missing, a line has the wrong number
-            of values or a required key is absent.
-    """
-    _check_file(path, 'calib', listed_in)
-    calib = {}
-    for lineno, fields in _read_lines(path):
-        key = fields[0].rstrip(':')
-        if key not in CALIB_KEYS:
-            continue
-        values = _to_floats(fields[1:], path, lineno)
-        if len(values) != CALIB_KEYS[key]:
-            raise KittiFormatError(
-                f'{_where(path, lineno)}: {key} needs {CALIB_KEYS[key]} '
-                f'values, got {len(values)}')
-        calib[key] = _extend_matrix(np.array(values).reshape(3, -1))
-    missing = [k for k in CALIB_KEYS if k not in calib]
-    if missing:
-        raise KittiFormatError(f'{path}: missing calib entries {missing}')
-    return calib
 
 
 def compute_difficulty(bbox: np.ndarray, occluded: np.ndarray,
@@ -217,17 +130,18 @@ def _parse_label_line(fields: List[str], classes: Sequence[str], path: str,
     """Parse one label_2 row (15 fields, or 16 with a score)."""
     if len(fields) not in (15, 16):
         raise KittiFormatError(
-            f'{_where(path, lineno)}: expected 15 fields (16 with score), '
+            f'{file_location(path, lineno)}: expected 15 fields (16 with '
+            'score), '
             f'got {len(fields)}')
     name = fields[0]
     if name != DONT_CARE and name not in classes:
         raise KittiFormatError(
-            f'{_where(path, lineno)}: unknown class {name!r} '
+            f'{file_location(path, lineno)}: unknown class {name!r} '
             f'(known: {list(classes)} and {DONT_CARE!r})')
-    values = _to_floats(fields[1:], path, lineno)
+    values = to_floats(fields[1:], path, lineno)
     if not values[1].is_integer():
         raise KittiFormatError(
-            f'{_where(path, lineno)}: occluded must be an integer, '
+            f'{file_location(path, lineno)}: occluded must be an integer, '
             f'got {fields[2]!r}')
     h, w, length = values[7:10]
     return dict(
@@ -288,14 +202,15 @@ def parse_label_file(path: str,
             16 fields, a value is not a number, the lines mix 15 and 16
             fields, or a class name is unknown.
     """
-    _check_file(path, 'label', listed_in)
+    check_file(path, 'label', listed_in)
     rows, first = [], None
-    for lineno, fields in _read_lines(path):
+    for lineno, fields in read_fields(path):
         rows.append(_parse_label_line(fields, classes, path, lineno))
         first = first or (lineno, len(fields))
         if len(fields) != first[1]:
             raise KittiFormatError(
-                f'{_where(path, lineno)}: {len(fields)} fields, but line '
+                f'{file_location(path, lineno)}: {len(fields)} fields, but '
+                'line '
                 f'{first[0]} has {first[1]} (score column must be all or '
                 'none)')
     return _stack_rows(rows)
@@ -313,7 +228,7 @@ def read_image_size(path: str,
     Returns:
         tuple[int, int]: Height and width in pixels.
     """
-    _check_file(path, 'image', listed_in)
+    check_file(path, 'image', listed_in)
     try:
         with Image.open(path) as img:
             width, height = img.size
@@ -346,11 +261,11 @@ def build_images_info(calib: Dict[str, np.ndarray], img_name: str, height: int,
     for i, cam in enumerate(CAM_KEYS):
         proj = calib[f'P{i}']
         cam_info = {}
-        if cam == 'CAM2':
+        if cam == CAM_KEY:
             cam_info.update(img_path=img_name, height=height, width=width)
         cam_info['cam2img'] = proj.tolist()
         cam_info['lidar2img'] = (proj @ lidar2cam).tolist()
-        if cam == 'CAM2':
+        if cam == CAM_KEY:
             cam_info['lidar2cam'] = lidar2cam.tolist()
         images[cam] = cam_info
     images['R0_rect'] = rect.tolist()
@@ -588,7 +503,7 @@ def get_frame_info(root_path: str,
         images=build_images_info(calib, f'{name}.png', *img_shape),
         lidar_points=build_lidar_points_info(calib, f'{name}.bin'),
         instances=instances,
-        cam_instances=dict(CAM2=cam_instances))
+        cam_instances={CAM_KEY: cam_instances})
 
 
 def build_metainfo(data_list: List[dict],

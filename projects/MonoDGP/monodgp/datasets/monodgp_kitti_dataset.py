@@ -11,6 +11,7 @@ from mmdet3d.datasets import Det3DDataset, KittiDataset
 from mmdet3d.registry import DATASETS
 from mmdet3d.structures import Box3DMode, CameraInstance3DBoxes
 
+from ..kitti_io import CAM_KEY
 from .mix_dataset_mixin import MixDatasetMixin
 from .transforms.center_projection import (CAMERA_Z, CENTER_PROJECTION_KEY,
                                            check_center_projection,
@@ -31,8 +32,6 @@ LABEL_ROW_FIELDS = (
 #: label_2 row label field -> ann_info key (mapped to training labels).
 LABEL_FIELDS = (('bbox_label', 'gt_bboxes_labels'), ('bbox_label_3d',
                                                      'gt_labels_3d'))
-#: Camera whose annotations are used.
-DEFAULT_CAM = 'CAM2'
 #: Label rows the official code reads per frame (its 50 target slots).
 MAX_LABEL_ROWS = 50
 
@@ -165,7 +164,7 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
         """
         if self.center_projection != CAMERA_Z or 'centers_2d' not in ann_info:
             return ann_info
-        cam = info['images'][DEFAULT_CAM]
+        cam = info['images'][CAM_KEY]
         boxes = ann_info['gt_bboxes_3d']
         if not isinstance(boxes, CameraInstance3DBoxes):
             boxes = boxes.convert_to(Box3DMode.CAM,
@@ -179,7 +178,7 @@ class MonoDGPKittiDataset(MixDatasetMixin, KittiDataset):
 
     def _boxes_3d(self, boxes: np.ndarray, info: dict):
         """Camera boxes (N, 7) -> ``box_type_3d``, as KittiDataset does."""
-        lidar2cam = np.array(info['images'][DEFAULT_CAM]['lidar2cam'])
+        lidar2cam = np.array(info['images'][CAM_KEY]['lidar2cam'])
         return CameraInstance3DBoxes(boxes).convert_to(
             self.box_mode_3d, np.linalg.inv(lidar2cam))
 

@@ -30,7 +30,7 @@ Geometry conventions (identical to KITTI and mmdet3d):
   1 if >= 50 %, 2 if >= 20 %, 3 otherwise. Fully hidden objects are still
   emitted, with ``occluded = 3`` (KITTI's "unknown"; the KITTI metric
   ignores them).
-* ``alpha = rotation_y - atan2(x, z)`` wrapped to ``(-pi, pi]``.
+* ``alpha = rotation_y - atan2(x, z)`` wrapped to ``[-pi, pi]``.
 * Objects closer than :data:`MIN_DEPTH`, with a corner closer than
   :data:`MIN_CORNER_DEPTH`, or whose clipped 2D box is narrower or lower
   than :data:`MIN_VISIBLE_PX` are neither drawn nor emitted.
@@ -51,11 +51,13 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
+from ..angles import wrap_angle
+from ..kitti_io import CALIB_KEYS, format_calib
+
 __all__ = [
     'IMAGE_WIDTH', 'IMAGE_HEIGHT', 'CAMERA_HEIGHT', 'CLASS_NAMES',
-    'KITTI_CALIB_KEYS', 'SyntheticObject', 'KittiLabel', 'default_calib',
-    'format_calib', 'parse_calib', 'box_corners', 'project_points',
-    'wrap_angle', 'compute_alpha', 'occlusion_level', 'quantize_object',
+    'SyntheticObject', 'KittiLabel', 'default_calib', 'box_corners',
+    'project_points', 'compute_alpha', 'occlusion_level', 'quantize_object',
     'sample_objects', 'render_background', 'render_frame', 'frame_rng',
     'generate_frame', 'write_frame', 'create_synthetic_kitti'
 ]
@@ -68,8 +70,6 @@ GROUND_HEIGHT_NOISE_SD = 0.03
 
 # Typical KITTI calibration (recording day 2011_09_26); only P2 is used to
 # render, the other matrices make the calib files complete and consistent.
-KITTI_CALIB_KEYS = ('P0', 'P1', 'P2', 'P3', 'R0_rect', 'Tr_velo_to_cam',
-                    'Tr_imu_to_velo')
 _KITTI_FOCAL = 721.5377
 _KITTI_CX = 609.5593
 _KITTI_CY = 172.854
@@ -92,11 +92,11 @@ _KITTI_CALIB_VALUES = {
                        [-0.0007854027, 0.9998898, -0.01482298, 0.3195559],
                        [0.002024406, 0.01482454, 0.9998881, -0.7997231]],
 }
-CALIB_FLOAT_FORMAT = '%.12e'
 
 # ------------------------------------------------------------------- classes
-CLASS_NAMES = ('Car', 'Pedestrian', 'Cyclist')
-CLASS_PROBS = (0.75, 0.15, 0.10)
+#: Share of each class among the rendered objects (drawn in this order).
+CLASS_PROBS = {'Car': 0.75, 'Pedestrian': 0.15, 'Cyclist': 0.10}
+CLASS_NAMES = tuple(CLASS_PROBS)
 CLASS_MEAN_HWL = {
     'Car': (1.53, 1.63, 3.88),
     'Pedestrian': (1.76, 0.66, 0.84),
@@ -294,53 +294,18 @@ class _Canvas:
     ids: np.ndarray  # int32 (H, W), -1 = background
 
 
-# ------------------------------------------------------------------ calib io
+# --------------------------------------------------------------- calibration
 def default_calib() -> Dict[str, np.ndarray]:
     """Returns the KITTI-like calibration used for every synthetic frame.
 
     Returns:
-        dict: ``KITTI_CALIB_KEYS`` -> float64 arrays (3x4, R0_rect 3x3).
+        dict: ``kitti_io.CALIB_KEYS`` -> float64 arrays (3x4, R0_rect
+        3x3).
     """
     return {
         key: np.array(_KITTI_CALIB_VALUES[key], dtype=np.float64)
-        for key in KITTI_CALIB_KEYS
+        for key in CALIB_KEYS
     }
-
-
-def format_calib(calib: Dict[str, np.ndarray]) -> str:
-    """Formats a calibration as a KITTI ``calib/%06d.txt`` file body.
-
-    Args:
-        calib: Mapping with all :data:`KITTI_CALIB_KEYS`.
-
-    Returns:
-        str: Seven ``KEY: v1 v2 ...`` lines, single-space separated.
-    """
-    lines = []
-    for key in KITTI_CALIB_KEYS:
-        values = np.asarray(calib[key], dtype=np.float64).reshape(-1)
-        lines.append(key + ': ' +
-                     ' '.join(CALIB_FLOAT_FORMAT % v for v in values))
-    return '\n'.join(lines) + '\n'
-
-
-def parse_calib(text: str) -> Dict[str, np.ndarray]:
-    """Parses a KITTI calib file body.
-
-    Args:
-        text: File content as written by :func:`format_calib` or KITTI.
-
-    Returns:
-        dict: Key -> array, 3x3 for ``R0_rect`` and 3x4 otherwise.
-    """
-    calib = {}
-    for line in text.splitlines():
-        if ':' not in line:
-            continue
-        key, values = line.split(':', 1)
-        array = np.array([float(v) for v in values.split()])
-        calib[key.strip()] = array.reshape(3, -1)
-    return calib
 
 
 # ------------------------------------------------------------------ geometry
@@ -397,19 +362,6 @@ def _inverse_depth_plane(normal: np.ndarray, point: np.ndarray,
     k_inv = np.linalg.inv(proj[:, :3])
     denominator = normal @ point + normal @ (k_inv @ proj[:, 3])
     return (k_inv.T @ normal) / denominator
-
-
-def wrap_angle(angle: float) -> float:
-    """Wraps an angle to ``(-pi, pi]``.
-
-    Args:
-        angle: Angle in radians.
-
-    Returns:
-        float: Equivalent angle in ``(-pi, pi]``.
-    """
-    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
-    return math.pi if wrapped <= -math.pi else wrapped
 
 
 def compute_alpha(ry: float, x: float, z: float) -> float:
@@ -598,7 +550,8 @@ def _sample_yaw(rng: np.random.Generator, name: str) -> float:
 def _sample_object(rng: np.random.Generator,
                    proj: np.ndarray) -> SyntheticObject:
     """Samples one random (quantized) object."""
-    name = CLASS_NAMES[rng.choice(len(CLASS_NAMES), p=CLASS_PROBS)]
+    name = CLASS_NAMES[rng.choice(len(CLASS_NAMES),
+                                  p=tuple(CLASS_PROBS.values()))]
     h, w, l = _sample_dimensions(rng, name)  # noqa: E741
     x, y, z = _sample_placement(rng, proj)
     ry = _sample_yaw(rng, name)

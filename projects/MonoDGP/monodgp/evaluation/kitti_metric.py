@@ -38,6 +38,7 @@ from mmdet3d.evaluation.functional import do_eval
 from mmdet3d.evaluation.metrics import KittiMetric
 from mmdet3d.registry import METRICS
 
+from ..kitti_io import EVAL_CLASSES
 from .official_results import OFFICIAL_KITTI_LINE, official_kitti_anno
 from .rotate_iou_cpu import cpu_rotate_iou
 
@@ -57,8 +58,6 @@ OFFICIAL_PROTOCOL, MMDET3D_PROTOCOL = 'official', 'mmdet3d'
 PROTOCOLS = (OFFICIAL_PROTOCOL, MMDET3D_PROTOCOL)
 #: Result entries of ``process``: 3D detections and 2D detections.
 ENTRY_3D, ENTRY_2D = 'pred_instances_3d', 'pred_instances'
-#: Class indices of KITTI's evaluation (``clean_data`` of ``eval.py``).
-KITTI_EVAL_CLASSES = ('Car', 'Pedestrian', 'Cyclist')
 #: KITTI's 2D IoU threshold per class, which AOS is computed at.
 KITTI_2D_MIN_IOU = dict(Car=0.7, Pedestrian=0.5, Cyclist=0.5)
 #: Evaluation types of ``do_eval`` that give AOS.
@@ -284,7 +283,7 @@ def kitti_aos(gt_annos: List[dict], dt_annos: List[dict],
     Returns:
         dict: ``KITTI/{class}_AOS_AP{11|40}_{difficulty}_strict``.
     """
-    names = [name for name in classes if name in KITTI_EVAL_CLASSES]
+    names = [name for name in classes if name in EVAL_CLASSES]
     if not names:
         return {}
     # (overlap settings, 2D / BEV / 3D, classes); AOS reads the 2D row
@@ -292,7 +291,7 @@ def kitti_aos(gt_annos: List[dict], dt_annos: List[dict],
         np.array([KITTI_2D_MIN_IOU[name] for name in names]),
         (1, MIN_OVERLAP_ROWS, 1))
     out = do_eval(gt_annos, dt_annos,
-                  [KITTI_EVAL_CLASSES.index(name) for name in names],
+                  [EVAL_CLASSES.index(name) for name in names],
                   min_overlaps, eval_types=list(AOS_EVAL_TYPES))
     aos = dict(AP11=out[3], AP40=out[7])  # (classes, difficulties, 1)
     return {

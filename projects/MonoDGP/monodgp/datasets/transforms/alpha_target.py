@@ -9,7 +9,8 @@ import numpy as np
 from mmcv.transforms import BaseTransform
 from mmdet3d.registry import TRANSFORMS
 
-from .flip import YAW_COL, wrap_angle
+from ...angles import wrap_angle
+from .flip import YAW_COL
 
 __all__ = ['MonoDGPAlphaTarget', 'ry_to_alpha']
 

@@ -12,27 +12,14 @@ from mmdet3d.datasets.transforms import RandomFlip3D
 from mmdet3d.registry import TRANSFORMS
 from mmdet3d.structures import CameraInstance3DBoxes
 
+from ...angles import wrap_angle
 from .center_projection import (CENTER_PROJECTION_KEY, HOMOGENEOUS,
                                 project_centers, projection_divisor)
 
-__all__ = ['MonoDGPRandomFlip3D', 'wrap_angle', 'mirror_boxes_3d']
+__all__ = ['MonoDGPRandomFlip3D', 'mirror_boxes_3d']
 
 #: Columns of a (x, y, z, l, h, w, yaw) camera box.
 X_COL, YAW_COL = 0, 6
-
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Wrap angles once into [-pi, pi], as the official code does.
-
-    Args:
-        angle (np.ndarray | torch.Tensor): Angles in (-3pi, 3pi).
-
-    Returns:
-        np.ndarray | torch.Tensor: ``angle - 2pi`` where ``angle > pi``,
-        ``angle + 2pi`` where ``angle < -pi``, else ``angle``.
-    """
-    angle = angle - 2 * np.pi * (angle > np.pi)
-    return angle + 2 * np.pi * (angle < -np.pi)
 
 
 def mirror_boxes_3d(

@@ -16,14 +16,13 @@ from mmdet3d.datasets.transforms import LoadImageFromFileMono3D
 from mmdet3d.registry import TRANSFORMS
 
 from ...errors import InputError
+from ...kitti_io import CAM_KEY
 
 __all__ = [
     'ImageLoadError', 'MonoDGPLoadImageFromFile', 'MonoDGPLoadLabelFields',
     'flatten_bbox_labels', 'image_problem', 'named_image_error'
 ]
 
-#: Camera whose image a KITTI mono sample uses.
-DEFAULT_CAM = 'CAM2'
 #: Label fields copied from ``ann_info`` with their dtype and fill value for
 #: infos that lack them (e.g. mmdet3d's ``cam_instances``).
 LABEL_FIELDS = (('truncated', np.float32, 0.0), ('occluded', np.int64, 0))
@@ -40,8 +39,8 @@ class ImageLoadError(InputError, OSError):
 def _image_path(results: dict) -> Optional[str]:
     """Path of the image ``LoadImageFromFileMono3D`` reads, if any."""
     images = results.get('images', {})
-    if DEFAULT_CAM in images:
-        return images[DEFAULT_CAM].get('img_path')
+    if CAM_KEY in images:
+        return images[CAM_KEY].get('img_path')
     if len(images) == 1:
         return next(iter(images.values())).get('img_path')
     return results.get('img_path')

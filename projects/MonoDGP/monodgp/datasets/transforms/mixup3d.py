@@ -13,17 +13,15 @@ import numpy as np
 from mmcv.transforms import BaseTransform, Compose
 from mmdet3d.registry import TRANSFORMS
 
+from ...kitti_io import CAM_KEY
 from .flip import MonoDGPRandomFlip3D
 from .instance_fields import MIX_PARTNER_KEY, concat_instances, num_instances
+from .object_filter import MAX_OBJS
 
 __all__ = ['Mixup3D', 'camera_intrinsics', 'blend_images']
 
-#: Objects per image the official target tensors hold.
-MAX_OBJS = 50
 #: Partner draws before giving up (official: 50).
 MAX_DRAWS = 50
-#: Camera of a KITTI mono sample.
-DEFAULT_CAM = 'CAM2'
 
 
 def camera_intrinsics(cam2img) -> Tuple[float, float, float, float]:
@@ -141,14 +139,14 @@ class Mixup3D(BaseTransform):
     @staticmethod
     def _info_size(info: dict) -> Optional[Tuple[int, int]]:
         """(H, W) written in the info, None if absent."""
-        cam = info.get('images', {}).get(DEFAULT_CAM, {})
+        cam = info.get('images', {}).get(CAM_KEY, {})
         if 'height' in cam and 'width' in cam:
             return int(cam['height']), int(cam['width'])
         return None
 
     def _matches(self, results: dict, info: dict) -> bool:
         """Whether the info of a candidate may be mixed with ``results``."""
-        cam = info.get('images', {}).get(DEFAULT_CAM, {})
+        cam = info.get('images', {}).get(CAM_KEY, {})
         if 'cam2img' not in cam:
             return False
         if camera_intrinsics(cam['cam2img']) != camera_intrinsics(
