@@ -24,7 +24,7 @@ from model_utils import run_tool_script, stderr_lines
 from projects.MonoDGP.monodgp.apis import (CalibError, cam2img_from_numbers,
                                            draw_image_boxes, init_model,
                                            kitti_result_lines, load_cam2img,
-                                           parse_calib_file, result_protocol,
+                                           read_cam2img_file, result_protocol,
                                            write_kitti_result)
 
 REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
@@ -114,9 +114,9 @@ def test_calib_formats_agree(tmp_path):
     matrix_file = tmp_path / 'p.txt'
     matrix_file.write_text('[{}, {}, {}, {},\n {}, {}, {}, {},\n'
                            ' {}, {}, {}, {}]\n'.format(*numbers))
-    from_kitti = parse_calib_file(KITTI_CALIB)
+    from_kitti = read_cam2img_file(KITTI_CALIB)
     np.testing.assert_allclose(from_kitti, KITTI_P2)
-    np.testing.assert_allclose(parse_calib_file(str(matrix_file)), from_kitti)
+    np.testing.assert_allclose(read_cam2img_file(str(matrix_file)), from_kitti)
     np.testing.assert_allclose(load_cam2img(matrix=numbers), from_kitti)
     # 3x3 K and P2 without translation give the same 4x4
     k_file = tmp_path / 'k.txt'
@@ -127,8 +127,8 @@ def test_calib_formats_agree(tmp_path):
         map(str, np.concatenate([k, np.zeros((3, 1))], 1).reshape(-1))))
     expected = np.eye(4)
     expected[:3, :3] = k
-    np.testing.assert_allclose(parse_calib_file(str(k_file)), expected)
-    np.testing.assert_allclose(parse_calib_file(str(p2_file)), expected)
+    np.testing.assert_allclose(read_cam2img_file(str(k_file)), expected)
+    np.testing.assert_allclose(read_cam2img_file(str(p2_file)), expected)
 
 
 def test_calib_cli_matrix(workdir, tmp_path):
@@ -159,14 +159,14 @@ def test_malformed_calib_names_file(tmp_path, text, reason):
     path = tmp_path / 'bad_calib.txt'
     path.write_text(text)
     with pytest.raises(CalibError, match=reason) as err:
-        parse_calib_file(str(path))
+        read_cam2img_file(str(path))
     assert str(path) in str(err.value)
 
 
 def test_missing_calib_and_cli_errors(workdir, tmp_path):
     missing = str(tmp_path / 'nope.txt')
     with pytest.raises(CalibError, match='does not exist'):
-        parse_calib_file(missing)
+        read_cam2img_file(missing)
     with pytest.raises(CalibError, match='--calib-matrix'):
         cam2img_from_numbers([1, 2, 3], '--calib-matrix')
     proc = run_tool(workdir, tmp_path / 'o', calib=missing)
