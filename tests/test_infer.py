@@ -24,8 +24,8 @@ from model_utils import run_tool_script, stderr_lines
 from projects.MonoDGP.monodgp.apis import (CalibError, cam2img_from_numbers,
                                            draw_image_boxes, init_model,
                                            kitti_result_lines, load_cam2img,
-                                           read_cam2img_file, result_protocol,
-                                           write_kitti_result)
+                                           read_cam2img_file, result_protocol)
+from projects.MonoDGP.monodgp.evaluation import write_kitti_lines
 
 REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_kitti.py')
@@ -311,8 +311,8 @@ def one_car_sample():
 
 def test_txt_round_trip_lands_where_drawn(tmp_path):
     sample, bbox = one_car_sample()
-    path = write_kitti_result(
-        kitti_result_lines(sample, CLASSES), str(tmp_path / 'r.txt'))
+    path = write_kitti_lines(
+        str(tmp_path / 'r.txt'), kitti_result_lines(sample, CLASSES))
     (name, values), = read_result(path)
     assert name == 'Car'
     np.testing.assert_allclose(values[2], 0.3 - math.atan2(2, 15), atol=6e-3)
@@ -349,9 +349,10 @@ def test_result_lines_follow_the_protocol():
     assert official == ('Car 0.0 0 -2.50 -5.13 140.00 120.00 400.00 1.50 '
                         '1.60 3.90 2.00 1.65 15.00 0.30 0.90')
     (mmdet3d, ) = kitti_result_lines(sample, CLASSES, protocol='mmdet3d')
-    alpha = f'{0.3 - math.atan2(2.0, 15.0):.2f}'
-    assert mmdet3d == (f'Car -1 -1 {alpha} 0.00 140.00 120.00 375.00 1.50 '
-                       '1.60 3.90 2.00 1.65 15.00 0.30 0.90')
+    alpha = f'{0.3 - math.atan2(2.0, 15.0):.4f}'
+    assert mmdet3d == (f'Car -1 -1 {alpha} 0.0000 140.0000 120.0000 375.0000 '
+                       '1.5000 1.6000 3.9000 2.0000 1.6500 15.0000 0.3000 '
+                       '0.9000')
 
 
 def test_result_protocol_of_the_configs():

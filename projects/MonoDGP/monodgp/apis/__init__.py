@@ -12,13 +12,13 @@ from .inference import (DEFAULT_CLASSES, CalibError, ImageLoadError,
                         inference_mono_image, init_model, init_runtime_model,
                         kitti_result_lines,
                         load_cam2img, read_cam2img_file, read_image,
-                        result_protocol, write_kitti_result)
+                        result_protocol)
 
 __all__ = [
     'CalibError', 'cam2img_from_numbers', 'read_cam2img_file', 'load_cam2img',
     'init_model', 'init_runtime_model', 'build_pipeline_input',
     'inference_mono_image',
-    'kitti_result_lines', 'write_kitti_result', 'result_protocol',
+    'kitti_result_lines', 'result_protocol',
     'draw_image_boxes',
     'draw_bev_boxes', 'read_image', 'infer_and_save', 'DEFAULT_CLASSES',
     'ImageLoadError', 'cli', 'run_tool', 'EXIT_BAD_INPUT'

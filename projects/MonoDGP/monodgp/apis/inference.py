@@ -13,17 +13,16 @@ The pieces behind ``tools/infer.py``:
   interface (ONNX Runtime or OpenVINO, ``deployment.RuntimeDetector``).
 - :func:`inference_mono_image` runs the config's test pipeline on one image
   file and returns the ``Det3DDataSample``.
-- :func:`kitti_result_lines` / :func:`write_kitti_result` write the KITTI
+- :func:`kitti_result_lines` (written by ``write_kitti_lines``) give the KITTI
   result txt of the config's scoring protocol (:func:`result_protocol`):
   the official MonoDGP result file (the network's alpha and 2D box, see
   ``MonoDGPKittiMetric``), or mmdet3d's ``KittiMetric`` submission
-  (``alpha = ry - atan2(x, z)``, clipped 2D boxes) with 2 decimals.
+  (``alpha = ry - atan2(x, z)``, clipped 2D boxes) with 4 decimals.
 - :func:`draw_image_boxes` / :func:`draw_bev_boxes` paint the projected 3D
   boxes and a bird's-eye view with mmdet3d's ``Det3DLocalVisualizer``
   (matplotlib Agg canvas, works headless on CPU).
 """
 import copy
-import math
 import os
 import os.path as osp
 import re
@@ -44,9 +43,10 @@ from mmengine.utils import import_modules_from_strings
 from ..engine.checkpoint_loader import load_checkpoint_file
 from ..engine.checkpoint_match import check_checkpoint_matches
 from ..datasets.transforms.loading import ImageLoadError
-from ..evaluation import (MMDET3D_PROTOCOL, OFFICIAL_KITTI_LINE,
+from ..angles import wrap_angle
+from ..evaluation import (KITTI_LINE, MMDET3D_PROTOCOL, OFFICIAL_KITTI_LINE,
                           OFFICIAL_PROTOCOL, PROTOCOLS, format_kitti_lines,
-                          official_kitti_anno)
+                          official_kitti_anno, write_kitti_lines)
 from ..intrinsics import CalibError, check_image_fits, check_intrinsics
 from ..kitti_io import CAM_KEY, MONO3D_CLASSES
 
@@ -54,7 +54,7 @@ __all__ = [
     'CalibError', 'cam2img_from_numbers', 'read_cam2img_file', 'load_cam2img',
     'init_model', 'init_runtime_model', 'build_pipeline_input',
     'inference_mono_image',
-    'kitti_result_lines', 'write_kitti_result', 'result_protocol',
+    'kitti_result_lines', 'result_protocol',
     'draw_image_boxes', 'draw_bev_boxes', 'read_image', 'infer_and_save',
     'DEFAULT_CLASSES',
     'ImageLoadError'
@@ -372,11 +372,6 @@ def inference_mono_image(model: torch.nn.Module, img_path: str,
 
 
 # ---------------------------------------------------------- KITTI txt
-def _wrap(angle: float) -> float:
-    """``angle`` wrapped to [-pi, pi)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
 def result_protocol(cfg: Config) -> str:
     """The scoring protocol of the config's test evaluator.
 
@@ -405,10 +400,10 @@ def kitti_result_lines(sample: Det3DDataSample,
       alpha x1 y1 x2 y2 h w l x y z ry score`` with 2 decimals, the
       network's alpha (``pred_instances_3d.alphas``) and 2D box, not
       clipped (the official writer's).
-    - ``'mmdet3d'``: ``Class -1 -1 ...`` with 2 decimals, ``alpha = ry -
-      atan2(x, z)`` wrapped to [-pi, pi) and the model's 2D box clipped to
-      the image, as ``KittiMetric`` submissions; for models without an
-      alpha of their own.
+    - ``'mmdet3d'``: ``Class -1 -1 ...`` with 4 decimals (``KITTI_LINE``),
+      ``alpha = ry - atan2(x, z)`` wrapped to [-pi, pi] and the model's 2D
+      box clipped to the image, as ``KittiMetric`` submissions; for models
+      without an alpha of their own.
 
     Args:
         sample (Det3DDataSample): From :func:`inference_mono_image`.
@@ -435,31 +430,15 @@ def kitti_result_lines(sample: Det3DDataSample,
     bboxes[:, 1::2] = bboxes[:, 1::2].clip(0, h)
     scores = pred_3d.scores_3d.detach().cpu().numpy()
     labels = pred_3d.labels_3d.detach().cpu().numpy()
-    lines = []
-    for box, bbox, score, label in zip(boxes, bboxes, scores, labels):
-        x, y, z, length, height, width, ry = box[:7].tolist()
-        alpha = _wrap(ry - math.atan2(x, z))
-        values = [alpha, *bbox.tolist(), height, width, length, x, y, z, ry,
-                  float(score)]
-        lines.append(f'{class_names[int(label)]} -1 -1 ' +
-                     ' '.join(f'{v:.2f}' for v in values))
-    return lines
-
-
-def write_kitti_result(lines: Sequence[str], path: str) -> str:
-    """Write result lines (an empty file for no detection).
-
-    Args:
-        lines (Sequence[str]): From :func:`kitti_result_lines`.
-        path (str): Output txt.
-
-    Returns:
-        str: ``path``.
-    """
-    os.makedirs(osp.dirname(osp.abspath(path)), exist_ok=True)
-    with open(path, 'w', encoding='utf-8') as f:
-        f.writelines(line + '\n' for line in lines)
-    return path
+    anno = dict(
+        name=[class_names[int(label)] for label in labels],
+        alpha=wrap_angle(boxes[:, 6] - np.arctan2(boxes[:, 0], boxes[:, 2])),
+        bbox=bboxes,
+        dimensions=boxes[:, 3:6],  # (l, h, w)
+        location=boxes[:, :3],
+        rotation_y=boxes[:, 6],
+        score=scores)
+    return format_kitti_lines(anno, KITTI_LINE)
 
 
 # -------------------------------------------------------------- drawing
@@ -658,7 +637,7 @@ def infer_and_save(model: torch.nn.Module,
     lines = kitti_result_lines(sample, classes,
                                protocol=result_protocol(model.cfg))
     return dict(
-        txt=write_kitti_result(lines, osp.join(out_dir, f'{stem}.txt')),
+        txt=write_kitti_lines(osp.join(out_dir, f'{stem}.txt'), lines),
         image=draw_image_boxes(img, sample, cam2img,
                                osp.join(out_dir, f'{stem}_3d.png'), classes),
         bev=draw_bev_boxes(sample, osp.join(out_dir, f'{stem}_bev.png'),

@@ -4,7 +4,7 @@ KittiMetric with the official MonoDGP protocol (its result files) or
 mmdet3d's, and a CPU Waymo metric that reproduces the official op."""
 from .kitti_metric import (KITTI_LINE, MMDET3D_PROTOCOL, OFFICIAL_PROTOCOL,
                            PROTOCOLS, MonoDGPKittiMetric, format_kitti_lines,
-                           kitti_aos, write_kitti_result)
+                           kitti_aos, write_kitti_lines, write_kitti_result)
 from .official_results import (OFFICIAL_KITTI_LINE, official_kitti_anno,
                                round_as_written)
 from .rotate_iou_cpu import (ROTATE_IOU_MODULE, cpu_rotate_iou,
@@ -14,7 +14,8 @@ from .waymo_detection_eval import WaymoDetectionEval, waymo_detection_metrics
 from .waymo_mono_metric import MonoDGPWaymoMetric
 
 __all__ = [
-    'MonoDGPKittiMetric', 'write_kitti_result', 'format_kitti_lines',
+    'MonoDGPKittiMetric', 'write_kitti_result', 'write_kitti_lines',
+    'format_kitti_lines',
     'kitti_aos', 'KITTI_LINE', 'PROTOCOLS', 'OFFICIAL_PROTOCOL',
     'MMDET3D_PROTOCOL', 'OFFICIAL_KITTI_LINE',
     'official_kitti_anno', 'round_as_written', 'ROTATE_IOU_MODULE',

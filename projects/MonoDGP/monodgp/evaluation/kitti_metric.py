@@ -43,7 +43,8 @@ from .official_results import OFFICIAL_KITTI_LINE, official_kitti_anno
 from .rotate_iou_cpu import cpu_rotate_iou
 
 __all__ = [
-    'MonoDGPKittiMetric', 'write_kitti_result', 'format_kitti_lines',
+    'MonoDGPKittiMetric', 'write_kitti_result', 'write_kitti_lines',
+    'format_kitti_lines',
     'kitti_aos', 'KITTI_LINE', 'PROTOCOLS', 'OFFICIAL_PROTOCOL',
     'MMDET3D_PROTOCOL'
 ]
@@ -97,6 +98,22 @@ def format_kitti_lines(anno: dict, line: str = KITTI_LINE) -> List[str]:
     return lines
 
 
+def write_kitti_lines(path: str, lines: Sequence[str]) -> str:
+    """Write KITTI result lines, one per row (an empty file for none).
+
+    Args:
+        path (str): Output txt; its folder is created.
+        lines (Sequence[str]): From :func:`format_kitti_lines`.
+
+    Returns:
+        str: ``path``.
+    """
+    os.makedirs(osp.dirname(osp.abspath(path)), exist_ok=True)
+    with open(path, 'w', encoding='utf-8') as f:
+        f.writelines(line + '\n' for line in lines)
+    return path
+
+
 def write_kitti_result(path: str, anno: dict, line: str = KITTI_LINE) -> None:
     """Write one frame's detections (a KittiMetric anno) as KITTI txt.
 
@@ -105,9 +122,7 @@ def write_kitti_result(path: str, anno: dict, line: str = KITTI_LINE) -> None:
         anno (dict): As :func:`format_kitti_lines`.
         line (str): As :func:`format_kitti_lines`.
     """
-    with open(path, 'w') as f:
-        f.write(''.join(text + '\n'
-                        for text in format_kitti_lines(anno, line)))
+    write_kitti_lines(path, format_kitti_lines(anno, line))
 
 
 @METRICS.register_module()
