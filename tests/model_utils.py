@@ -24,9 +24,13 @@ import projects.MonoDGP.monodgp  # noqa: F401
 P2 = [[721.5377, 0.0, 609.5593, 44.85728], [0.0, 721.5377, 172.854, 0.2163791],
       [0.0, 0.0, 1.0, 0.002745884], [0.0, 0.0, 0.0, 1.0]]
 ORI_SHAPE = (375, 1242)
+#: The repository root (this file is ``tests/model_utils.py``).
 REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
+#: What the tests read: ``tests/data`` (its README says where each file is
+#: from).
+DATA = osp.join(REPO, 'tests', 'data')
 #: KITTI root with training frame 000007 (as mmdet3d's tests ship it).
-KITTI_000007 = osp.join(REPO, 'tests', 'data', 'kitti_000007')
+KITTI_000007 = osp.join(DATA, 'kitti_000007')
 KITTI_CONFIG = osp.join(REPO, 'projects', 'MonoDGP', 'configs',
                         'monodgp_kitti.py')
 #: The first line of a warning Python prints: ``file:line: Category: msg``.

@@ -8,9 +8,8 @@ import torch
 from mmdet3d.registry import MODELS
 from mmengine.config import Config
 
-from model_utils import make_demo_set, run_tool_script, set_scope
+from model_utils import REPO, make_demo_set, run_tool_script, set_scope
 
-REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_kitti.py')
 NUM_TEST = 3
 #: a small model and input keep the test fast

@@ -20,6 +20,7 @@ from mmengine.runner import Runner
 from mmengine.runner.checkpoint import CheckpointLoader, load_from_local
 from torch.utils.data import Dataset
 
+from model_utils import DATA
 from projects.MonoDGP.monodgp import (CheckpointReadError, MonoDGPRunner,
                                       UnsafeCheckpointError,
                                       load_checkpoint_file)
@@ -27,8 +28,7 @@ from projects.MonoDGP.monodgp.engine import (describe_checkpoint,
                                              from_weights_only,
                                              to_weights_only)
 
-DATA = osp.join(osp.dirname(osp.abspath(__file__)), 'data', 'checkpoints')
-LEGACY = osp.join(DATA, 'legacy_toy_epoch_1.pth')
+LEGACY = osp.join(DATA, 'checkpoints', 'legacy_toy_epoch_1.pth')
 
 
 class ToyModel(BaseModel):

@@ -11,12 +11,12 @@ import os.path as osp
 import pytest
 from mmdet3d.apis import MonoDet3DInferencer, init_model
 
-from model_utils import make_demo_set, run_tool_script, stderr_lines
+from model_utils import (KITTI_000007, REPO, make_demo_set, run_tool_script,
+                         stderr_lines)
 from test_checkpoint_loader import write_malicious
 
-REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 DEMO_CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_demo.py')
-KITTI_FRAME = osp.join(REPO, 'tests/data/kitti_000007/training')
+KITTI_FRAME = osp.join(KITTI_000007, 'training')
 
 
 @pytest.fixture(scope='module')

@@ -12,15 +12,14 @@ from mmengine.config import Config
 from projects.MonoDGP.monodgp.datasets import monodgp_waymo_dataset  # noqa
 from projects.MonoDGP.monodgp.evaluation import waymo_mono_metric as wmm
 
-from model_utils import official_waymo_python
+from model_utils import DATA, REPO, official_waymo_python
 
 __all__ = []
 
 register_all_modules()
 
-ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-CONFIG = osp.join(ROOT, 'projects/MonoDGP/configs/monodgp_waymo.py')
-FIXTURE = osp.join(ROOT, 'tests/data/waymo/kitti_format')
+CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_waymo.py')
+FIXTURE = osp.join(DATA, 'waymo', 'kitti_format')
 IMAGE_HW = (1280, 1920)
 IMAGES = ('0000000.jpg', '1000000.jpg')
 

@@ -29,7 +29,7 @@ import pytest
 import torch
 from torch import nn
 
-from model_utils import make_demo_set
+from model_utils import REPO, make_demo_set
 from projects.MonoDGP.monodgp.apis import runner_builder
 from projects.MonoDGP.monodgp.apis.tool_configs import cfg_for_training
 
@@ -38,8 +38,7 @@ NUM_GTS = (3, 1)
 INPUT_SHAPE = (64, 128)
 STEPS = 3
 LR = 1e-5
-ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-CONFIG = osp.join(ROOT, 'projects/MonoDGP/configs/monodgp_kitti.py')
+CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_kitti.py')
 
 
 def _free_port() -> int:
@@ -171,7 +170,7 @@ def test_sync_bn_option_sets_cfg(impl):
 @pytest.mark.parametrize('script,num_pos', [('dist_train.sh', 2),
                                             ('dist_test.sh', 3)])
 def test_dist_scripts_use_torchrun(script, num_pos):
-    text = open(osp.join(ROOT, 'tools', script)).read()
+    text = open(osp.join(REPO, 'tools', script)).read()
     assert 'torchrun' in text and 'torch.distributed.launch' not in text
     assert '--launcher pytorch' in text
     for var in ('NNODES', 'NODE_RANK', 'PORT', 'MASTER_ADDR', 'PYTHONPATH'):
@@ -186,7 +185,7 @@ def test_dist_train_script_reaches_train_py():
                PATH=osp.dirname(sys.executable) + os.pathsep +
                os.environ.get('PATH', ''))
     proc = subprocess.run(
-        ['bash', osp.join(ROOT, 'tools', 'dist_train.sh'), CONFIG, '1',
+        ['bash', osp.join(REPO, 'tools', 'dist_train.sh'), CONFIG, '1',
          '--help'], env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert '--sync-bn' in proc.stdout
@@ -224,7 +223,7 @@ def _run_dist_script(script, args, work_dir):
                PATH=osp.dirname(sys.executable) + os.pathsep +
                os.environ.get('PATH', ''))
     proc = subprocess.run(
-        ['bash', osp.join(ROOT, 'tools', script), *args],
+        ['bash', osp.join(REPO, 'tools', script), *args],
         env=env, capture_output=True, text=True, timeout=600, cwd=work_dir)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return proc.stdout + proc.stderr
@@ -236,7 +235,7 @@ def test_dist_train_and_test_scripts_run_on_cpu(tmp_path):
     # the demo config for 2 iterations and test the checkpoint (KittiMetric
     # over both ranks' results)
     root = make_demo_set(tmp_path / 'demo_kitti', num_train=4, num_val=2)
-    config = osp.join(ROOT, 'projects/MonoDGP/configs/monodgp_demo.py')
+    config = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_demo.py')
     data = [
         f'train_dataloader.dataset.data_root={root}/',
         f'test_dataloader.dataset.data_root={root}/',

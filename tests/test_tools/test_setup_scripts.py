@@ -7,24 +7,24 @@ import re
 import subprocess
 import sys
 
-ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
+from model_utils import REPO
 
 
 def _check(call, tmp_path, **env):
     """Run one check of ``tools/prerequisites.sh``; (exit code, stderr)."""
     proc = subprocess.run(
         ['bash', '-c', f'tag=[t]; . tools/prerequisites.sh; {call}'],
-        cwd=ROOT, env=dict(os.environ, **env), capture_output=True,
+        cwd=REPO, env=dict(os.environ, **env), capture_output=True,
         text=True, timeout=60)
     return proc.returncode, proc.stderr
 
 
 def test_ci_runs_the_readme_test_command():
-    readme = open(osp.join(ROOT, 'README.md')).read()
+    readme = open(osp.join(REPO, 'README.md')).read()
     commands = re.findall(r'^(bash tools/run\.sh (?:demo|test))\b', readme,
                           re.M)
     assert commands[:2] == ['bash tools/run.sh demo', 'bash tools/run.sh test']
-    ci = open(osp.join(ROOT, '.ci', 'run')).read()
+    ci = open(osp.join(REPO, '.ci', 'run')).read()
     assert 'bash tools/run.sh test --find-links ../shared/wheels\n' in ci
 
 
@@ -59,6 +59,6 @@ def test_no_compiler_fails_in_one_line(tmp_path):
 
 
 def test_run_without_a_verb_prints_usage():
-    proc = subprocess.run(['bash', osp.join(ROOT, 'tools', 'run.sh')],
+    proc = subprocess.run(['bash', osp.join(REPO, 'tools', 'run.sh')],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and proc.stderr.startswith('usage:')

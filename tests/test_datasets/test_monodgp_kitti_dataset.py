@@ -21,13 +21,13 @@ from mmdet3d.structures import CameraInstance3DBoxes, points_cam2img
 from mmengine.config import Config
 from mmengine.registry import init_default_scope
 
+from model_utils import REPO
 from projects.MonoDGP.monodgp.datasets import (MonoDGPKittiDataset,
                                                MonoDGPLoadLabelFields)
 from projects.MonoDGP.monodgp.datasets.transforms.center_projection import \
     project_centers
 
-REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-DATA_CFG = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs', '_base_',
+DATA_CFG = osp.join(REPO, 'projects', 'MonoDGP', 'configs', '_base_',
                     'datasets', 'kitti-mono3d-monodgp.py')
 P2 = np.array([[721.5377, 0.0, 609.5593, 44.85728],
                [0.0, 721.5377, 172.854, 0.2163791],

@@ -15,10 +15,10 @@ import cv2
 import numpy as np
 import pytest
 
-from model_utils import run_tool_script
+from model_utils import REPO, run_tool_script
 from projects.MonoDGP.monodgp.demo_data import synthetic_kitti as sk
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(REPO)
 TOOL = 'dataset_converters/create_demo_data.py'
 
 WIDTH, HEIGHT = 1242, 375

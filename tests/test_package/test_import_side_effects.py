@@ -2,11 +2,11 @@
 """Importing the plugin registers its components and changes nothing else:
 mmdet3d's rotated-IoU module and mmengine's checkpoint loaders are left as
 they are (checked in a fresh interpreter)."""
-import os.path as osp
 import subprocess
 import sys
 
-REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
+from model_utils import REPO
+
 PROBE = '''
 import sys
 from mmengine.runner.checkpoint import CheckpointLoader

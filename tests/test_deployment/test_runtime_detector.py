@@ -14,7 +14,8 @@ import pytest
 import torch
 from mmdet3d.registry import MODELS
 
-from model_utils import model_cfg, run_tool_script, set_scope
+from model_utils import (KITTI_000007, REPO, model_cfg, run_tool_script,
+                         set_scope)
 from projects.MonoDGP.monodgp.apis import (cli, infer_and_save, init_model,
                                            init_runtime_model, load_cam2img)
 from projects.MonoDGP.monodgp.deployment import (
@@ -22,9 +23,8 @@ from projects.MonoDGP.monodgp.deployment import (
     backend_available, decode_detections, example_inputs, export_onnx,
     open_session, torch_outputs)
 
-REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_kitti.py')
-FRAME = osp.join(REPO, 'tests/data/kitti_000007/training')
+FRAME = osp.join(KITTI_000007, 'training')
 IMAGE = osp.join(FRAME, 'image_2/000007.png')
 CALIB = osp.join(FRAME, 'calib/000007.txt')
 INPUT_SHAPE = (128, 384)  # (h, w)

@@ -20,17 +20,15 @@ from mmdet3d.structures.bbox_3d import points_cam2img
 from mmengine.config import Config
 from mmengine.structures import InstanceData
 
-from model_utils import run_tool_script, stderr_lines
+from model_utils import KITTI_000007, REPO, run_tool_script, stderr_lines
 from projects.MonoDGP.monodgp.apis import (CalibError, cam2img_from_numbers,
                                            draw_image_boxes, init_model,
                                            kitti_result_lines, load_cam2img,
                                            parse_calib_file, result_protocol,
                                            write_kitti_result)
 
-REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_kitti.py')
-KITTI_CALIB = osp.join(REPO, 'tests/data/kitti_000007/training/calib/'
-                       '000007.txt')
+KITTI_CALIB = osp.join(KITTI_000007, 'training', 'calib', '000007.txt')
 
 
 def resize_key():

@@ -23,6 +23,7 @@ from mmengine.config import Config
 from mmengine.registry import init_default_scope
 from PIL import Image
 
+from model_utils import REPO
 from projects.MonoDGP.monodgp.datasets import (
     ImageLoadError, Mixup3D, MonoDGPAffineResize, MonoDGPAlphaTarget,
     MonoDGPCenterFilter, MonoDGPLabelFilter, MonoDGPLoadImageFromFile,
@@ -37,8 +38,7 @@ from projects.MonoDGP.monodgp.datasets.transforms.mixup3d import blend_images
 from projects.MonoDGP.monodgp.datasets.transforms.region_mask import \
     paint_region_mask
 
-REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-DATA_CFG = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs', '_base_',
+DATA_CFG = osp.join(REPO, 'projects', 'MonoDGP', 'configs', '_base_',
                     'datasets', 'kitti-mono3d-monodgp.py')
 # KITTI P2 of sequence 2011_09_26 (frame 000000 of the training set).
 P2 = np.array([[721.5377, 0.0, 609.5593, 44.85728],

@@ -23,14 +23,13 @@ from projects.MonoDGP.monodgp.evaluation.waymo_official_op import \
 from projects.MonoDGP.monodgp.evaluation.waymo_shard_counts import \
     shard_counts
 
-from model_utils import official_waymo_python
+from model_utils import DATA, official_waymo_python
 
 __all__ = []
 
-ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-DATA = osp.join(ROOT, 'tests/data/waymo')
-CASES = load_official_cases(osp.join(DATA, 'official_op_cases.npz'),
-                            osp.join(DATA, 'official_op_cases.json'))
+WAYMO_DATA = osp.join(DATA, 'waymo')
+CASES = load_official_cases(osp.join(WAYMO_DATA, 'official_op_cases.npz'),
+                            osp.join(WAYMO_DATA, 'official_op_cases.json'))
 
 
 def _max_diff(ours, theirs):

@@ -28,10 +28,9 @@ from mmdet3d.structures import points_cam2img
 from mmengine.config import Config
 from mmengine.registry import init_default_scope
 
-from model_utils import converted_kitti_000007
+from model_utils import REPO, converted_kitti_000007
 from projects.MonoDGP.monodgp.apis import inference as plugin_inference
 
-REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_demo.py')
 BROWSE = osp.join(
     osp.dirname(mmdet3d.__file__), '.mim', 'tools', 'misc',

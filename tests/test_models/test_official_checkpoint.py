@@ -21,13 +21,12 @@ from mmdet3d.registry import MODELS
 from mmengine.runner.checkpoint import load_checkpoint
 
 from projects.MonoDGP.monodgp import official_checkpoint as oc
-from tests.model_utils import model_cfg, set_scope, stderr_lines
+from model_utils import DATA, REPO, model_cfg, set_scope, stderr_lines
 
-REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
-SPEC_TSV = osp.join(REPO_ROOT, 'tests', 'data', 'official_state_dict.tsv')
-TOOL = osp.join(REPO_ROOT, 'tools', 'model_converters',
+SPEC_TSV = osp.join(DATA, 'official_state_dict.tsv')
+TOOL = osp.join(REPO, 'tools', 'model_converters',
                 'convert_official_checkpoint.py')
-PACKAGE = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'monodgp')
+PACKAGE = osp.join(REPO, 'projects', 'MonoDGP', 'monodgp')
 #: Builds the converter's default model in a fresh interpreter and writes
 #: its state dict shapes to argv[2]; argv[1] is where the plugin must come
 #: from.

@@ -7,12 +7,11 @@ import pytest
 import torch
 from mmengine.config import Config
 
-from model_utils import run_tool_script, stderr_lines
+from model_utils import REPO, run_tool_script, stderr_lines
 from projects.MonoDGP.monodgp.apis.cli import error_line
 from projects.MonoDGP.monodgp.apis.tool_configs import (cfg_for_testing,
                                                         empty_pictures_note)
 
-REPO = osp.dirname(osp.dirname(osp.abspath(__file__)))
 DEMO_CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_demo.py')
 SMOKE_CONFIG = osp.join(REPO, 'configs/smoke_dla34_kitti-mono3d.py')
 

@@ -31,13 +31,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from model_utils import stderr_lines
+from model_utils import KITTI_000007, REPO, stderr_lines
 from projects.MonoDGP.monodgp.converters import kitti_mono
 from projects.MonoDGP.monodgp.converters.kitti_mono import (
     KittiFormatError, compute_difficulty, create_kitti_mono_infos)
 
-FIXTURE = osp.join(osp.dirname(__file__), 'data', 'kitti_000007')
-REPO_ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
+FIXTURE = KITTI_000007
 LABEL = osp.join('training', 'label_2', '000007.txt')
 CALIB = osp.join('training', 'calib', '000007.txt')
 MONO_CLASSES = ['Pedestrian', 'Cyclist', 'Car']
@@ -385,7 +384,7 @@ def test_kitti_metric_reads_instances(tmp_path):
 def _create_data(cwd, *args):
     """``tools/create_data.py ARGS`` run from ``cwd``."""
     return subprocess.run(
-        [sys.executable, osp.join(REPO_ROOT, 'tools', 'create_data.py'),
+        [sys.executable, osp.join(REPO, 'tools', 'create_data.py'),
          *map(str, args)], cwd=cwd, capture_output=True, text=True)
 
 

@@ -24,7 +24,9 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+import model_utils
+
+REPO = Path(model_utils.REPO)
 SCANNED = ('tests', 'projects', 'tools')
 #: a string naming a ``tools`` folder: ``'tools'``, ``"tools/..."``, ...
 TOOLS_LITERAL = re.compile(r"""['"/]tools(['"/]|$)""")
