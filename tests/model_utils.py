@@ -1,12 +1,15 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Shared helpers of the tests: configs, tiny synthetic batches, the real
-KITTI frame 000007."""
+"""Shared helpers of the tests: the repository's and the test data's paths,
+configs, tiny synthetic batches, the real KITTI frame 000007, running a
+tool. (The helpers of one part of the suite are in the other ``*_utils``
+modules beside this one.)"""
 import copy
 import math
 import os
 import os.path as osp
 import re
 import shutil
+import socket
 import subprocess
 import sys
 
@@ -33,6 +36,14 @@ DATA = osp.join(REPO, 'tests', 'data')
 KITTI_000007 = osp.join(DATA, 'kitti_000007')
 KITTI_CONFIG = osp.join(REPO, 'projects', 'MonoDGP', 'configs',
                         'monodgp_kitti.py')
+DEMO_CONFIG = osp.join(REPO, 'projects', 'MonoDGP', 'configs',
+                       'monodgp_demo.py')
+#: The peer models' configs (relative to the repository root).
+PEERS = [
+    'configs/smoke_dla34_kitti-mono3d.py',
+    'configs/pgd_r101_kitti-mono3d.py',
+    'configs/monoflex_dla34_kitti-mono3d.py',
+]
 #: The first line of a warning Python prints: ``file:line: Category: msg``.
 WARNING_RECORD = re.compile(r'^\S.*:\d+: \w*Warning: ')
 #: Train-pipeline steps that draw random numbers -> arguments that turn them
@@ -54,6 +65,13 @@ def run_tool_script(path, *args, timeout=None, **kwargs):
     return subprocess.run(
         [sys.executable, osp.join(REPO, 'tools', path), *map(str, args)],
         cwd=REPO, capture_output=True, text=True, timeout=timeout, **kwargs)
+
+
+def free_port() -> int:
+    """A free local TCP port (for a process group's rendezvous)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
 
 
 def stderr_lines(stderr):
@@ -81,6 +99,32 @@ def official_waymo_python():
     candidates = [os.environ.get('WAYMO_VENV_PYTHON'),
                   osp.join(osp.dirname(REPO), 'wod-venv', 'bin', 'python')]
     return next((c for c in candidates if c and osp.isfile(c)), None)
+
+
+#: a stand-in for official_cpu_harness.py: writes its latency JSON
+FAKE_HARNESS = '''
+import json, os, sys
+args = sys.argv[1:]
+threads = args[args.index('--threads') + 1]
+runs = int(args[args.index('--runs') + 1])
+with open(os.path.join(os.environ['MONODGP_RESULTS'], 'latency.json'),
+          'w') as f:
+    json.dump({'by_threads': {threads: {'median_s': 2.0, 'min_s': 1.5,
+                                        'max_s': 2.5,
+                                        'times_s': [2.0] * runs}},
+               '_env': {'torch': 'fake'}}, f)
+'''
+
+
+def fake_official(tmp_path):
+    """A stand-in official code folder (its venv's python is this one) and
+    harness (``FAKE_HARNESS``) under ``tmp_path``: (root, harness)."""
+    root = tmp_path / 'official'
+    (root / 'venv' / 'bin').mkdir(parents=True)
+    (root / 'venv' / 'bin' / 'python').symlink_to(sys.executable)
+    harness = tmp_path / 'harness.py'
+    harness.write_text(FAKE_HARNESS)
+    return root, harness
 
 
 def make_demo_set(root, num_train, num_val, num_test=0, workers=1,
@@ -200,3 +244,9 @@ def make_batch(num_gts=(3, 1), input_shape=(128, 256)):
     imgs = torch.randn(len(num_gts), 3, *input_shape,
                        generator=torch.Generator().manual_seed(0))
     return dict(imgs=imgs), samples
+
+
+def feats(shapes=((16, 32), (8, 16), (4, 8), (2, 4)), dim=256, bs=2):
+    """Seeded multi-level feature maps ``(bs, dim, h, w)``, one per shape."""
+    gen = torch.Generator().manual_seed(0)
+    return [torch.randn(bs, dim, h, w, generator=gen) for h, w in shapes]

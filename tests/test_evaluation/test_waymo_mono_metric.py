@@ -1,27 +1,23 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Waymo front-camera config, dataset and CPU Waymo metric of MonoDGP."""
+"""MonoDGPWaymoMetric (``evaluation/waymo_mono_metric.py``): the Waymo
+protocol on hand-made frames, camera boxes to the vehicle frame, the ground
+truths it loads, and the metric on the mmdet3d fixture and on synthetic
+infos."""
 import os.path as osp
-import shutil
 
-import cv2
 import numpy as np
 import pytest
 from mmdet3d.utils import register_all_modules
-from mmengine.config import Config
 
 from projects.MonoDGP.monodgp.datasets import monodgp_waymo_dataset  # noqa
 from projects.MonoDGP.monodgp.evaluation import waymo_mono_metric as wmm
 
-from model_utils import DATA, REPO, official_waymo_python
+from model_utils import official_waymo_python
+from waymo_utils import FIXTURE, waymo_data_root
 
 __all__ = []
 
 register_all_modules()
-
-CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_waymo.py')
-FIXTURE = osp.join(DATA, 'waymo', 'kitti_format')
-IMAGE_HW = (1280, 1920)
-IMAGES = ('0000000.jpg', '1000000.jpg')
 
 
 def _cars(num: int, start: float = 10.0, step: float = 7.0) -> np.ndarray:
@@ -42,53 +38,7 @@ def _frame(box, level=None, score=None):
 @pytest.fixture(scope='module')
 def data_root(tmp_path_factory):
     """The mmdet3d fixture infos plus random front-camera images."""
-    root = tmp_path_factory.mktemp('waymo')
-    for name in ('waymo_infos_train.pkl', 'waymo_infos_val.pkl'):
-        shutil.copy(osp.join(FIXTURE, name), root / name)
-    img_dir = root / 'training' / 'image_0'
-    img_dir.mkdir(parents=True)
-    rng = np.random.default_rng(0)
-    for name in IMAGES:
-        cv2.imwrite(str(img_dir / name),
-                    rng.integers(0, 255, IMAGE_HW + (3, ), np.uint8))
-    return str(root) + '/'
-
-
-def test_config_builds_model():
-    """The config parses, 768x512 input, and the model builds."""
-    from mmdet3d.registry import MODELS
-    cfg = Config.fromfile(CONFIG)
-    assert cfg.auto_scale_lr.enable and cfg.auto_scale_lr.base_batch_size
-    assert cfg.train_dataloader.dataset.load_interval == 3
-    sizes = {t['input_size'] for t in cfg.train_pipeline + cfg.test_pipeline
-             if t['type'] == 'MonoDGPAffineResize'}
-    assert sizes == {(768, 512)}
-    cfg.model.backbone.init_cfg = None
-    import projects.MonoDGP.monodgp  # noqa: F401
-    assert MODELS.build(cfg.model) is not None
-
-
-@pytest.mark.parametrize('split', ['train', 'val'])
-def test_pipeline_on_fixture(data_root, split):
-    """Both pipelines run on the fixture (3x4 cam2img, no truncation)."""
-    from mmdet3d.registry import DATASETS
-    import projects.MonoDGP.monodgp  # noqa: F401
-    cfg = Config.fromfile(CONFIG)
-    loader = cfg.train_dataloader if split == 'train' else cfg.val_dataloader
-    ds_cfg = dict(loader.dataset, data_root=data_root, load_interval=1)
-    if split == 'train':  # the 1 fixture frame: no Mixup3D partner draw
-        ds_cfg['pipeline'] = [
-            t for t in ds_cfg['pipeline'] if t['type'] != 'Mixup3D'
-        ]
-    dataset = DATASETS.build(ds_cfg)
-    info = dataset.get_data_info(0)
-    assert np.asarray(info['images']['CAM_FRONT']['cam2img']).shape == (3, 4)
-    sample = dataset.prepare_data(0)
-    assert tuple(sample['inputs']['img'].shape[-2:]) == (512, 768)
-    if split == 'train':
-        ann = info['ann_info']
-        assert ann['num_lidar_pts'].tolist() == [309]  # matched LiDAR box
-        assert ann['truncated'].tolist() == [0.0]
+    return waymo_data_root(tmp_path_factory)
 
 
 def test_perfect_and_flipped():
@@ -148,37 +98,6 @@ def test_metric_on_fixture(data_root):
     assert res['Vehicle/L1 AP3D@0.7'] == pytest.approx(1.0)
     assert res['Vehicle/L1 APH3D@0.5'] == pytest.approx(1.0)
     assert res['Vehicle/L1 AP3D@0.7 [30, 50)'] == pytest.approx(1.0)
-
-
-@pytest.mark.slow
-def test_waymo_model_forward_768x512():
-    """One loss and one predict pass of the Waymo model at 768x512.
-
-    ResNet-18 backbone (no pretrained weights) to keep it short; still
-    ~35 s on 2 CPU cores, hence slow.
-    """
-    import torch
-    from mmdet3d.registry import MODELS
-
-    from model_utils import make_batch, set_scope
-    set_scope()
-    cfg = Config.fromfile(CONFIG).model
-    cfg.backbone.init_cfg = None
-    cfg.backbone.depth = 18
-    torch.manual_seed(0)
-    model = MODELS.build(cfg)
-    model.init_weights()
-    inputs, samples = make_batch((2, ), input_shape=(512, 768))
-    model.train()
-    losses = model.loss(inputs, samples)
-    assert losses and all(torch.isfinite(v).all() for v in losses.values())
-    model.eval()
-    with torch.no_grad():
-        results = model.predict(inputs, samples)
-    assert len(results) == 1
-    pred = results[0].pred_instances_3d  # untrained: may be empty
-    assert pred.bboxes_3d.tensor.shape[1:] == (7, )
-    assert len(pred.bboxes_3d) == len(pred.scores_3d) == len(pred.labels_3d)
 
 
 def _fixture_info(split='train'):

@@ -3,7 +3,6 @@
 and score ground truth given as predictions with the real KittiMetric."""
 import numpy as np
 import pytest
-import torch
 from mmdet3d.datasets import KittiDataset
 from mmdet3d.evaluation import KittiMetric
 from mmdet3d.structures import CameraInstance3DBoxes
@@ -206,23 +205,6 @@ def test_first_frame_without_detections_is_still_evaluated(demo_root):
     key = 'pred_instances_3d/KITTI/Car_3D_AP40_moderate_strict'
     assert key not in outputs[KittiMetric]  # the mmdet3d 1.4 behaviour
     assert outputs[ours][key] > 90
-
-
-def test_move_along_rays_keeps_the_projected_centre():
-    gen = np.random.default_rng(0)
-    boxes = np.concatenate([
-        gen.uniform([-10, 1, 5], [10, 2, 50], (6, 3)),
-        gen.uniform([3, 1.3, 1.5], [5, 1.8, 2], (6, 3)),
-        gen.uniform(-3, 3, (6, 1))], 1)
-    factors = np.exp(0.1 * gen.standard_normal(6))
-    moved = depth_error.move_along_rays(boxes, factors)
-    gravity = CameraInstance3DBoxes(torch.from_numpy(boxes)).gravity_center
-    moved_gravity = CameraInstance3DBoxes(
-        torch.from_numpy(moved)).gravity_center
-    # same ray through the camera centre, distance scaled by the factor
-    assert np.allclose(moved_gravity.numpy(),
-                       gravity.numpy() * factors[:, None])
-    assert np.array_equal(moved[:, 3:], boxes[:, 3:])
 
 
 def test_depth_error_ap_falls_with_the_error(demo_root):

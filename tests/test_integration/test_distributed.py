@@ -20,31 +20,18 @@ default) works: with an unused parameter the DDP reducer raises in the
 second iteration.
 """
 import os
-import os.path as osp
-import socket
-import subprocess
-import sys
 
 import pytest
 import torch
 from torch import nn
 
-from model_utils import REPO, make_demo_set
-from projects.MonoDGP.monodgp.apis import runner_builder
-from projects.MonoDGP.monodgp.apis.tool_configs import cfg_for_training
+from model_utils import free_port
 
 WORLD_SIZE = 2
 NUM_GTS = (3, 1)
 INPUT_SHAPE = (64, 128)
 STEPS = 3
 LR = 1e-5
-CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_kitti.py')
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(('127.0.0.1', 0))
-        return sock.getsockname()[1]
 
 
 def _build_model():
@@ -118,7 +105,7 @@ def _worker(rank, port, out_dir):
 @pytest.mark.slow
 def test_ddp_matches_single_process(tmp_path):
     import torch.multiprocessing as mp
-    mp.spawn(_worker, args=(_free_port(), str(tmp_path)), nprocs=WORLD_SIZE,
+    mp.spawn(_worker, args=(free_port(), str(tmp_path)), nprocs=WORLD_SIZE,
              join=True)
     ranks = [
         torch.load(tmp_path / f'rank{r}.pth', weights_only=False)
@@ -155,111 +142,3 @@ def test_ddp_matches_single_process(tmp_path):
         for rank in ranks:
             torch.testing.assert_close(
                 rank['state'][key], value, rtol=1e-3, atol=1e-5, msg=key)
-
-
-@pytest.mark.parametrize('impl', ['torch', 'mmcv'])
-def test_sync_bn_option_sets_cfg(impl):
-    # Runner.wrap_model converts BN with cfg.sync_bn when distributed
-    from mmengine.config import Config
-    cfg = cfg_for_training(Config.fromfile(CONFIG), sync_bn=impl)
-    assert cfg.sync_bn == impl
-    cfg = cfg_for_training(Config.fromfile(CONFIG))
-    assert cfg.get('sync_bn') is None
-
-
-@pytest.mark.parametrize('script,num_pos', [('dist_train.sh', 2),
-                                            ('dist_test.sh', 3)])
-def test_dist_scripts_use_torchrun(script, num_pos):
-    text = open(osp.join(REPO, 'tools', script)).read()
-    assert 'torchrun' in text and 'torch.distributed.launch' not in text
-    assert '--launcher pytorch' in text
-    for var in ('NNODES', 'NODE_RANK', 'PORT', 'MASTER_ADDR', 'PYTHONPATH'):
-        assert var in text
-    assert f'"${{@:{num_pos + 1}}}"' in text
-
-
-def test_dist_train_script_reaches_train_py():
-    # torchrun, the repo root on PYTHONPATH and the argument passing; the
-    # --help of tools/train.py exits before any process group is made
-    env = dict(os.environ, PORT=str(_free_port()),
-               PATH=osp.dirname(sys.executable) + os.pathsep +
-               os.environ.get('PATH', ''))
-    proc = subprocess.run(
-        ['bash', osp.join(REPO, 'tools', 'dist_train.sh'), CONFIG, '1',
-         '--help'], env=env, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert '--sync-bn' in proc.stdout
-
-
-def test_setup_cpu_distributed_without_cuda(monkeypatch):
-    monkeypatch.setattr(runner_builder.torch.cuda, 'is_available',
-                        lambda: False)
-    monkeypatch.setattr(runner_builder.torch_dist, 'is_initialized',
-                        lambda: True)
-    from mmengine.config import Config
-    cfg = Config(dict(launcher='none'))
-    runner_builder.setup_cpu_distributed(cfg)
-    assert 'model_wrapper_cfg' not in cfg and 'env_cfg' not in cfg
-    cfg = Config(dict(launcher='pytorch',
-                      env_cfg=dict(dist_cfg=dict(backend='nccl'))))
-    runner_builder.setup_cpu_distributed(cfg)
-    assert cfg.env_cfg.dist_cfg.backend == 'gloo'
-    assert cfg.model_wrapper_cfg.type == 'MMDistributedDataParallel'
-    assert cfg.model_wrapper_cfg.device_ids is None
-    cfg = Config(dict(launcher='pytorch'))  # no env_cfg at all
-    runner_builder.setup_cpu_distributed(cfg)
-    assert cfg.env_cfg.dist_cfg.backend == 'gloo'
-    # an explicit CPU backend and wrapper are kept
-    cfg = Config(dict(launcher='pytorch',
-                      env_cfg=dict(dist_cfg=dict(backend='mpi')),
-                      model_wrapper_cfg=dict(type='MyWrapper')))
-    runner_builder.setup_cpu_distributed(cfg)
-    assert cfg.env_cfg.dist_cfg.backend == 'mpi'
-    assert cfg.model_wrapper_cfg == dict(type='MyWrapper', device_ids=None)
-
-
-def _run_dist_script(script, args, work_dir):
-    env = dict(os.environ, PORT=str(_free_port()), OMP_NUM_THREADS='1',
-               PATH=osp.dirname(sys.executable) + os.pathsep +
-               os.environ.get('PATH', ''))
-    proc = subprocess.run(
-        ['bash', osp.join(REPO, 'tools', script), *args],
-        env=env, capture_output=True, text=True, timeout=600, cwd=work_dir)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    return proc.stdout + proc.stderr
-
-
-@pytest.mark.skipif(torch.cuda.is_available(), reason='the CPU (gloo) path')
-def test_dist_train_and_test_scripts_run_on_cpu(tmp_path):
-    # the real launchers on a machine without CUDA: 2 gloo processes train
-    # the demo config for 2 iterations and test the checkpoint (KittiMetric
-    # over both ranks' results)
-    root = make_demo_set(tmp_path / 'demo_kitti', num_train=4, num_val=2)
-    config = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_demo.py')
-    data = [
-        f'train_dataloader.dataset.data_root={root}/',
-        f'test_dataloader.dataset.data_root={root}/',
-        f'test_evaluator.ann_file={root}/kitti_infos_val.pkl',
-        'train_dataloader.num_workers=0', 'test_dataloader.num_workers=0',
-        'train_dataloader.persistent_workers=False',
-        'test_dataloader.persistent_workers=False'
-    ]
-    work_dir = tmp_path / 'work'
-    log = _run_dist_script('dist_train.sh', [
-        config, '2', '--work-dir', str(work_dir), '--cfg-options',
-        'train_cfg.max_epochs=1', 'train_cfg.val_interval=2',
-        'train_dataloader.batch_size=1', 'default_hooks.logger.interval=1',
-        'val_dataloader=None',
-        'val_cfg=None', 'val_evaluator=None', *data
-    ], tmp_path)
-    # mmengine's environment banner calls the world size "GPU number"
-    assert 'Distributed training: True' in log and 'GPU number: 2' in log
-    assert 'Epoch(train) [1][2/2]' in log
-    ckpt = work_dir / 'epoch_1.pth'
-    assert ckpt.is_file()
-    log = _run_dist_script('dist_test.sh', [
-        config, str(ckpt), '2', '--work-dir', str(work_dir / 'test'),
-        '--cfg-options', *data
-    ], tmp_path)
-    assert 'Epoch(test) [1/1]' in log
-    assert 'Car_3D_AP40_moderate_strict' in log

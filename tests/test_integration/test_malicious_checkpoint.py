@@ -11,11 +11,10 @@ import os.path as osp
 import pytest
 from mmdet3d.apis import MonoDet3DInferencer, init_model
 
-from model_utils import (KITTI_000007, REPO, make_demo_set, run_tool_script,
-                         stderr_lines)
-from test_checkpoint_loader import write_malicious
+from checkpoint_utils import write_malicious
+from model_utils import (DEMO_CONFIG, KITTI_000007, make_demo_set,
+                         run_tool_script, stderr_lines)
 
-DEMO_CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_demo.py')
 KITTI_FRAME = osp.join(KITTI_000007, 'training')
 
 

@@ -10,7 +10,7 @@ outputs; ~175-280 MB, never in git), named by ``MONODGP_OFFICIAL_GOLDEN``::
         tools/analysis_tools/compare_official_outputs.py \\
         --write-golden golden.pth --perturb-seed 1
     MONODGP_OFFICIAL_GOLDEN=golden.pth python -m pytest -m slow \\
-        tests/test_official_equivalence.py
+        tests/test_integration/test_official_equivalence.py
 
 The ``golden`` section of ``official_cpu_harness.py`` also works, but its
 unperturbed initial weights (norms (1, 0), zero attention projections,

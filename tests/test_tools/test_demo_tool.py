@@ -1,15 +1,11 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """tools/demo.py end to end on a tiny demo set: one training iteration of
 the real demo config, the KittiMetric test, the printed AP table and the
-prediction pictures; and the demo's config switches."""
+prediction pictures."""
 import re
 
-from mmengine.config import Config
+from model_utils import make_demo_set, run_tool_script
 
-from model_utils import REPO, make_demo_set, run_tool_script
-from projects.MonoDGP.monodgp.apis.tool_configs import cfg_for_demo
-
-DEMO_CONFIG = f'{REPO}/projects/MonoDGP/configs/monodgp_demo.py'
 #: the rows of the printed table (tools/demo.py's TABLE_ROWS)
 TABLE_LABELS = ('Car 3D AP40 moderate @0.7', 'Car BEV AP40 moderate @0.7',
                 'Car 3D AP40 moderate @0.5', 'Car BEV AP40 moderate @0.5',
@@ -41,15 +37,3 @@ def test_demo_trains_tests_prints_table_and_draws(tmp_path):
     pictures = sorted(p.name for p in work_dir.rglob('demo_vis/**/*.png'))
     assert pictures == ['000002.png', '000002_2d.png', '000003.png',
                         '000003_2d.png'], pictures
-
-
-def demo(fused_adamw, cfg_options=None):
-    return cfg_for_demo(Config.fromfile(DEMO_CONFIG), 'data/demo_kitti',
-                        'work', 10, fused_adamw, cfg_options)
-
-
-def test_demo_takes_fused_adamw_where_torch_has_it():
-    assert demo(True).optim_wrapper.optimizer.get('fused') is True
-    assert demo(False).optim_wrapper.optimizer.get('fused') is None
-    cfg = demo(True, {'optim_wrapper.optimizer.fused': False})
-    assert cfg.optim_wrapper.optimizer.fused is False
