@@ -5,8 +5,9 @@
         [--out-dir tests/data/waymo]
 
 Writes ``official_op_cases.npz`` (inputs) and ``official_op_cases.json``
-(the op's AP / APH), which ``tests/test_waymo_detection_eval.py`` checks
-the CPU metric against without TensorFlow. See
+(the op's AP / APH), which
+``tests/test_evaluation/test_waymo_detection_eval.py`` checks the CPU metric
+against without TensorFlow. See
 ``projects/MonoDGP/monodgp/evaluation/waymo_official_cases.py``.
 """
 import argparse

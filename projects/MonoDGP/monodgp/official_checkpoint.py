@@ -95,8 +95,8 @@ _FFN = dict(embed_dims=_DIMS, feedforward_channels=_FFN_DIMS)
 #: region head, depth predictor and detection head, whose defaults are the
 #: official ones, are left to the components. It lives here, not in a
 #: config file, so that an installed plugin converts without the
-#: repository's configs; ``tests/test_official_checkpoint.py`` checks that
-#: it has the state dict of ``configs/_base_/monodgp_r50.py``.
+#: repository's configs; ``tests/test_models/test_official_checkpoint.py``
+#: checks that it has the state dict of ``configs/_base_/monodgp_r50.py``.
 OFFICIAL_MODEL = dict(
     type='MonoDGP',
     num_queries=50,
