@@ -188,6 +188,19 @@ def model_cfg(path='projects/MonoDGP/configs/_base_/monodgp_r50.py'):
     return model
 
 
+def small_model(depth=18, seed=0):
+    """The base config's MonoDGP with a ResNet-``depth`` backbone, freshly
+    initialised at ``seed`` (train mode)."""
+    from mmdet3d.registry import MODELS
+    set_scope()
+    cfg = model_cfg()
+    cfg.backbone.depth = depth
+    torch.manual_seed(seed)
+    model = MODELS.build(cfg)
+    model.init_weights()
+    return model
+
+
 def make_sample(num_gts, input_shape=(128, 256), seed=0):
     """A Det3DDataSample with the MonoDGP training fields (``trans_mat``:
     the test-time affine of the original image to ``input_shape``)."""

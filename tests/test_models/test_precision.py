@@ -12,7 +12,7 @@ import pytest
 import torch
 from mmdet3d.registry import MODELS
 
-from model_utils import make_batch, model_cfg, set_scope
+from model_utils import make_batch, model_cfg, set_scope, small_model
 from projects.MonoDGP.monodgp.precision import (BF16, FP32, float32,
                                                 to_float32)
 
@@ -21,13 +21,7 @@ HEAD_KEYS = ('cls_scores', 'box6d', 'size_3d', 'heading', 'depth')
 
 @pytest.fixture(scope='module')
 def model():
-    set_scope()
-    cfg = model_cfg()
-    cfg.backbone.depth = 18
-    torch.manual_seed(0)
-    model = MODELS.build(cfg)
-    model.init_weights()
-    return model.eval()
+    return small_model().eval()
 
 
 def _forward(model, precision, num_gts=(0, )):

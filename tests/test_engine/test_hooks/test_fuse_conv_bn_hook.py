@@ -6,21 +6,16 @@ import copy
 from types import SimpleNamespace
 
 import torch
-from mmdet3d.registry import HOOKS, MODELS
+from mmdet3d.registry import HOOKS
 from torch import nn
 
-from model_utils import make_batch, model_cfg, set_scope
+from model_utils import make_batch, small_model
 
 HEAD_KEYS = ('cls_scores', 'box6d', 'size_3d', 'heading', 'depth')
 
 
 def test_hook_folds_batch_norms_with_the_same_outputs():
-    set_scope()
-    cfg = model_cfg()
-    cfg.backbone.depth = 18
-    torch.manual_seed(0)
-    model = MODELS.build(cfg)
-    model.init_weights()
+    model = small_model()
     for module in model.backbone.modules():  # a non-trivial affine map
         if isinstance(module, nn.BatchNorm2d):
             module.running_mean.uniform_(-0.5, 0.5)

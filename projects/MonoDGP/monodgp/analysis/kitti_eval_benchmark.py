@@ -15,6 +15,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from ..angles import wrap_angle
 from ..kitti_io import EVAL_CLASSES
 from .synthetic_batch import ORI_SHAPE, P2
 
@@ -141,7 +142,7 @@ def synthesize(num_frames, gt_per_frame, max_dets, seed):
         d_dims = dims[hit] * (1 + rng.normal(0, 0.05, (hit.sum(), 3)))
         d_rot = rng.normal(rot[hit], 0.1) + np.pi * (
             rng.random(hit.sum()) < 0.05)
-        d_rot = (d_rot + np.pi) % (2 * np.pi) - np.pi
+        d_rot = wrap_angle(d_rot)
         d_names = names[hit]
         d_score = rng.normal(0.7, 0.15, hit.sum()).clip(0.05, 1.0)
         num_fp = int(rng.integers(0, max_dets - hit.sum() + 1))
