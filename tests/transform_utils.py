@@ -6,7 +6,7 @@ The fixtures are in memory: a KITTI P2, hand-placed objects (label boxes
 chosen at the rule boundaries), small synthetic images and a stand-in
 dataset for Mixup3D (``get_data_info`` / ``__len__`` / box types, which is
 all Mixup3D reads). The expected values of the tests are written from the
-official MonoDGP rules (spec ``official_implementation.md`` §1.4, §2.5), not
+official MonoDGP rules (its ``lib/datasets/kitti/kitti_dataset.py``), not
 taken from the code under test.
 """
 import copy

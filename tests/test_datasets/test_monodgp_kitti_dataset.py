@@ -2,7 +2,7 @@
 """Tests of ``MonoDGPKittiDataset`` and of the full MonoDGP train pipeline.
 
 The hand-written fixture is a tiny v2 KITTI info file (written as mmdet3d's
-converter lays it out, spec ``mmdet3d_host_facts.md`` §2.6) with three
+converter lays it out, ``update_infos_to_v2.py`` of mmdet3d 1.4) with three
 frames: objects whose label_2 boxes differ from their ``cam_instances``
 boxes plus a Van and a DontCare row, a frame without rows and a frame with
 only DontCare. The end-to-end test renders the synthetic demo data with

@@ -46,7 +46,8 @@ DTYPES = {
 
 #: Plugin trainable parameters (official live trainable parameters).
 PLUGIN_TRAINABLE_PARAMS = 40_799_625
-#: Dead official parameters per group (official_implementation.md).
+#: Dead official parameters per group (built by the official code, never used
+#: in its forward).
 DEAD_GROUPS = {
     r'region_head\.deconv\..+': 787_200,
     r'(class|bbox|angle|depth)_embed\.3\..+|dim_embed_3d\.3\..+': 338_726,

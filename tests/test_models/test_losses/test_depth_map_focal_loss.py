@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """MonoDGPDepthMapFocalLoss (``losses/depth_map_focal_loss.py``) against
-formulas written from the official implementation (spec
-``official_implementation.md``)."""
+formulas written from the official implementation (PuFanqi23/MonoDGP:
+``lib/models/monodgp/depth_predictor/ddn_loss``)."""
 import math
 
 import pytest

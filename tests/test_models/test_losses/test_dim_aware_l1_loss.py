@@ -1,8 +1,8 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """MonoDGPDimAwareL1Loss (``losses/dim_aware_l1_loss.py``), and in the same
 test MonoDGPHeadingBinLoss (``losses/heading_bin_loss.py``), against
-formulas written from the official implementation (spec
-``official_implementation.md``)."""
+formulas written from the official implementation (PuFanqi23/MonoDGP:
+``lib/losses/dim_aware_loss.py`` and the criterion's heading loss)."""
 import math
 
 import pytest

@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """MonoDGPLaplacianDepthLoss (``losses/laplacian_depth_loss.py``) against
-formulas written from the official implementation (spec
-``official_implementation.md``)."""
+formulas written from the official implementation (PuFanqi23/MonoDGP:
+``lib/losses/uncertainty_loss.py``)."""
 import math
 
 import pytest

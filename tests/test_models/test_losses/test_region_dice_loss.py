@@ -1,6 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """RegionDiceLoss (``losses/region_dice_loss.py``) against formulas written
-from the official implementation (spec ``official_implementation.md``)."""
+from the official implementation (PuFanqi23/MonoDGP: the criterion's
+region loss)."""
 import pytest
 import torch
 import torch.nn.functional as F
