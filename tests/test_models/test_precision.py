@@ -8,6 +8,8 @@ are float32 and near the fp32 ones, the float32 regions of
 untouched, the inference switch leaves training alone, and a bf16 training
 step gives float32 losses near fp32's and finite gradients.
 """
+import contextlib
+
 import pytest
 import torch
 from mmdet3d.registry import MODELS
@@ -114,17 +116,27 @@ def test_fp32_is_untouched_by_the_switch(model):
     assert to_float32({'a': [x]})['a'][0].dtype == torch.float32
 
 
-def test_inference_switch_leaves_training_fp32(model):
-    model.train()
-    model.inference_precision = BF16
+@contextlib.contextmanager
+def conv1_dtypes(model):
+    """The output dtypes of the backbone's first convolution in the
+    block."""
     dtypes = []
     handle = model.backbone.conv1.register_forward_hook(
         lambda m, a, out: dtypes.append(out.dtype))
     try:
-        inputs, samples = make_batch((2, ))
-        losses = model.loss(inputs, samples)
+        yield dtypes
     finally:
         handle.remove()
+
+
+def test_inference_switch_leaves_training_fp32(model):
+    model.train()
+    model.inference_precision = BF16
+    try:
+        with conv1_dtypes(model) as dtypes:
+            inputs, samples = make_batch((2, ))
+            losses = model.loss(inputs, samples)
+    finally:
         model.inference_precision = FP32
         model.eval()
     assert dtypes == [torch.float32]
@@ -135,19 +147,16 @@ def _train_losses(model, precision):
     """Losses and gradients of one training step at ``precision``."""
     model.train()
     model.train_precision = precision
-    dtypes = []
-    handle = model.backbone.conv1.register_forward_hook(
-        lambda m, a, out: dtypes.append(out.dtype))
     try:
         model.zero_grad()
         torch.manual_seed(0)  # the same dropout masks
-        inputs, samples = make_batch((2, ))
-        losses = model.loss(inputs, samples)
+        with conv1_dtypes(model) as dtypes:
+            inputs, samples = make_batch((2, ))
+            losses = model.loss(inputs, samples)
         sum(losses.values()).backward()
         grads = {name: p.grad.clone() for name, p in model.named_parameters()
                  if p.grad is not None}
     finally:
-        handle.remove()
         model.train_precision = FP32
         model.zero_grad()
         model.eval()

@@ -204,15 +204,10 @@ class MonoDGP(Base3DDetector):
         """
         precision = self.train_precision if self.training else \
             self.inference_precision
-        if precision == FP32 and self.training:
-            return self.forward_transformer(
-                self.extract_feat(batch_inputs), batch_data_samples)
-        batch_inputs = batch_inputs.contiguous(
-            memory_format=torch.channels_last)
-        if precision == FP32:
-            return self.forward_transformer(
-                self.extract_feat(batch_inputs), batch_data_samples)
-        with autocast(precision, batch_inputs.device.type):
+        if precision != FP32 or not self.training:
+            batch_inputs = batch_inputs.contiguous(
+                memory_format=torch.channels_last)
+        with autocast(precision, batch_inputs.device.type):  # fp32: none
             head_inputs = self.forward_transformer(
                 self.extract_feat(batch_inputs), batch_data_samples)
         return to_float32(head_inputs)
