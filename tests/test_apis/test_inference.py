@@ -18,8 +18,9 @@ from infer_utils import (CLASSES, CONFIG, IMG_SHAPE, KITTI_CALIB, KITTI_P2,
                          read_result)
 from model_utils import REPO
 from projects.MonoDGP.monodgp.apis import (CalibError, draw_image_boxes,
-                                           kitti_result_lines, load_cam2img,
-                                           read_cam2img_file, result_protocol)
+                                           init_model, kitti_result_lines,
+                                           load_cam2img, read_cam2img_file,
+                                           result_protocol)
 from projects.MonoDGP.monodgp.evaluation import write_kitti_lines
 
 
@@ -133,3 +134,9 @@ def test_result_protocol_of_the_configs():
     smoke = Config.fromfile(
         osp.join(REPO, 'configs/smoke_dla34_kitti-mono3d.py'))
     assert result_protocol(smoke) == 'mmdet3d'
+
+
+def test_init_model_without_checkpoint_initialises_as_training_does():
+    model = init_model(CONFIG, None)
+    # init_weights ran: the level embeddings are drawn from N(0, 1)
+    assert 0.5 < float(model.level_embed.std()) < 1.5

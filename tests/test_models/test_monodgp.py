@@ -142,3 +142,22 @@ def test_every_config_runs(path):
         raw = model._forward(inputs, samples)
     assert len(results) == 2
     assert raw['cls_scores'].shape[-2:] == (50, 3)
+
+
+def test_built_without_init_weights_holds_no_uninitialised_memory():
+    """mmdet3d's ``init_model`` builds and loads without ``init_weights``:
+    nothing may rely on it to overwrite uninitialised memory (which torch's
+    deterministic mode fills with NaN here)."""
+    set_scope()
+    cfg = Config.fromfile(DEFAULT).model
+    cfg.backbone.init_cfg = None
+    deterministic = torch.are_deterministic_algorithms_enabled()
+    torch.use_deterministic_algorithms(True)
+    try:
+        model = MODELS.build(cfg)
+    finally:
+        torch.use_deterministic_algorithms(deterministic)
+    tensors = dict(model.named_parameters(), **dict(model.named_buffers()))
+    unset = [name for name, t in tensors.items()
+             if t.is_floating_point() and not torch.isfinite(t).all()]
+    assert unset == []

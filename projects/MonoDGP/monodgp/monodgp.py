@@ -151,8 +151,10 @@ class MonoDGP(Base3DDetector):
         self.embed_dims = embed_dims
         self.query_embedding = nn.Embedding(
             self.num_queries * self.num_groups, embed_dims * 2)
+        # zeros until init_weights draws them: a model built without
+        # init_weights (mmdet3d's init_model) never holds uninitialised memory
         self.level_embed = nn.Parameter(
-            torch.Tensor(self.num_feature_levels, embed_dims))
+            torch.zeros(self.num_feature_levels, embed_dims))
         self.reference_points_fc = nn.Linear(embed_dims, 2)
 
     def init_weights(self) -> None:

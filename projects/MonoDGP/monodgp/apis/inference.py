@@ -23,6 +23,7 @@ The pieces behind ``tools/infer.py``:
   (matplotlib Agg canvas, works headless on CPU).
 """
 import copy
+import logging
 import os
 import os.path as osp
 import re
@@ -36,6 +37,7 @@ from mmdet3d.structures import (Box3DMode, CameraInstance3DBoxes,
                                 Det3DDataSample)
 from mmengine.config import Config
 from mmengine.dataset import Compose, pseudo_collate
+from mmengine.logging import MMLogger
 from mmengine.registry import DefaultScope, init_default_scope
 from mmengine.runner.checkpoint import _load_checkpoint_to_model
 from mmengine.utils import import_modules_from_strings
@@ -238,8 +240,9 @@ def init_model(config: Union[str, Config],
     Args:
         config (str | Config): Config file or object; its
             ``custom_imports`` (the plugin) are imported.
-        checkpoint (str, optional): Checkpoint file. None keeps the initial
-            weights (the backbone's pretrained ``init_cfg`` is dropped).
+        checkpoint (str, optional): Checkpoint file. None initialises the
+            weights as training starts (``init_weights``) but without the
+            backbone's pretrained ``init_cfg``.
         device (str): Torch device. Defaults to 'cpu'.
         cfg_options (dict, optional): Merged into the config first, e.g.
             ``{'model.backbone.depth': 18}``.
@@ -272,9 +275,22 @@ def init_model(config: Union[str, Config],
         check_checkpoint_matches(model, loaded, checkpoint,
                                  INFERENCE_MIN_RATIO)
         _load_checkpoint_to_model(model, loaded)
+    else:
+        _init_weights_quietly(model)
     model.cfg = cfg
     model.dataset_meta = dict(classes=_class_names(cfg))
     return model.to(device).eval()
+
+
+def _init_weights_quietly(model: torch.nn.Module) -> None:
+    """``model.init_weights()`` without mmengine's log line per parameter."""
+    logger = MMLogger.get_current_instance()
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        model.init_weights()
+    finally:
+        logger.setLevel(level)
 
 
 def init_runtime_model(config: Union[str, Config],
