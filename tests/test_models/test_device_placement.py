@@ -1,0 +1,112 @@
+# Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
+"""Every tensor the model makes lands on the device of its inputs: a
+training step (data preprocessor, loss, backward, optimizer step) and a
+predict step of the default config run with parameters and data on a
+fake CUDA device (``fake_cuda_utils``), so that a CPU tensor meeting a
+CUDA one fails here rather than on the first GPU that runs it. The bf16
+runs trace the bf16 code path's devices; its autocast itself needs CUDA
+and is off here (``tools/gpu_check.py`` checks it on a GPU)."""
+import pytest
+import torch
+from mmdet3d.registry import MODELS
+from mmengine.config import Config
+
+from fake_cuda_utils import (CUDA, DeviceMismatchError, FakeCudaMode,
+                             device_of, tag, to_fake_cuda)
+from model_utils import make_sample, set_scope
+
+DEFAULT = 'projects/MonoDGP/configs/monodgp_kitti.py'
+TINY = (64, 128)
+#: the one place the model leaves the device: the Hungarian solver (scipy)
+CPU_STEPS = ('group_hungarian_assigner.py', )
+
+
+@pytest.fixture(scope='module')
+def model():
+    set_scope()
+    cfg = Config.fromfile(DEFAULT).model
+    cfg.backbone.init_cfg = None
+    torch.manual_seed(0)
+    model = MODELS.build(cfg)
+    model.init_weights()
+    model.data_preprocessor._device = CUDA  # what model.cuda() sets
+    return to_fake_cuda(model)
+
+
+def raw_batch(num_gts=(2, 0)):
+    """What the dataloader hands the preprocessor: uint8 CPU images."""
+    gen = torch.Generator().manual_seed(0)
+    imgs = [torch.randint(0, 255, (3, *TINY), generator=gen,
+                          dtype=torch.uint8) for _ in num_gts]
+    samples = [make_sample(n, TINY, seed=i) for i, n in enumerate(num_gts)]
+    return dict(inputs=dict(img=imgs), data_samples=samples)
+
+
+def _outside_cpu_steps(islands):
+    return [where for where in islands
+            if not any(step in where for step in CPU_STEPS)]
+
+
+@pytest.mark.parametrize('precision', ['fp32', 'bf16'])
+def test_training_step_stays_on_the_device(model, precision):
+    from projects.MonoDGP.monodgp.engine import MonoDGPAdamW
+    model.train_precision = precision
+    model.train()
+    optimizer = MonoDGPAdamW(model.parameters(), lr=1e-4, weight_decay=1e-4)
+    with FakeCudaMode() as mode:
+        data = model.data_preprocessor(raw_batch(), True)
+        assert device_of(data['inputs']['imgs']) == 'cuda'
+        losses = model(**data, mode='loss')
+        loss = sum(losses.values())
+        assert all(device_of(v) == 'cuda' for v in losses.values())
+        loss.backward()
+        optimizer.step()
+    assert _outside_cpu_steps(mode.cpu_islands) == []
+    assert mode.checked > 1000 and mode.cuda_outputs > 1000
+    moments = [t for state in optimizer.state.values()
+               for t in state.values() if torch.is_tensor(t) and t.dim()]
+    assert moments and all(device_of(t) == 'cuda' for t in moments)
+
+
+@pytest.mark.parametrize('precision', ['fp32', 'bf16'])
+def test_predict_step_stays_on_the_device(model, precision):
+    model.inference_precision = precision
+    model.bbox_head.test_cfg = dict(model.bbox_head.test_cfg, score_thr=0.0)
+    model.eval()
+    with FakeCudaMode() as mode, torch.no_grad():
+        data = model.data_preprocessor(raw_batch(), False)
+        results = model(**data, mode='predict')
+    assert mode.cpu_islands == []
+    for result in results:
+        pred = result.pred_instances_3d
+        assert len(pred) > 0
+        assert device_of(pred.bboxes_3d.tensor) == 'cuda'
+        assert device_of(pred.scores_3d) == 'cuda'
+
+
+class _Offsets(torch.nn.Module):
+
+    def __init__(self, device_of_input: bool):
+        super().__init__()
+        self.scale = torch.nn.Parameter(torch.ones(4))
+        self.device_of_input = device_of_input
+
+    def forward(self, x):
+        kwargs = dict(device=x.device) if self.device_of_input else {}
+        return x * self.scale + torch.arange(4.0, **kwargs)
+
+
+def test_the_check_catches_a_tensor_made_on_the_cpu():
+    module = to_fake_cuda(_Offsets(device_of_input=False))
+    x = tag(torch.ones(2, 4), 'cuda')
+    with FakeCudaMode(), pytest.raises(DeviceMismatchError, match='add'):
+        module(x)
+    with FakeCudaMode(), pytest.raises(DeviceMismatchError, match='numpy'):
+        x.numpy()
+    module.device_of_input = True
+    with FakeCudaMode():
+        assert x.is_cuda and x.device == CUDA
+        out = module(x)
+        assert device_of(out) == 'cuda' and device_of(out.cpu()) == 'cpu'
+        assert device_of(torch.zeros(1).cuda()) == 'cuda'
+        assert device_of(torch.zeros(1).to(x.device)) == 'cuda'
