@@ -53,6 +53,17 @@ def test_matches_mmcv_fallback_in_float64():
             grad, ref_grad, rtol=0, atol=1e-10, msg=f'grad of {name}')
 
 
+def test_padded_value_leaves_no_memory_unwritten():
+    """The padded map starts empty: under torch's deterministic mode empty
+    memory is NaN, so a border left unwritten would reach the output."""
+    deterministic = torch.are_deterministic_algorithms_enabled()
+    torch.use_deterministic_algorithms(True)
+    try:
+        test_matches_mmcv_fallback_in_float64()
+    finally:
+        torch.use_deterministic_algorithms(deterministic)
+
+
 def test_gradcheck():
     inputs = _inputs(torch.float64, bs=1, num_queries=3)
     assert torch.autograd.gradcheck(

@@ -144,9 +144,12 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
         if reference_points.shape[-1] == 6:
             reference_points = box6d_to_sampling_box(reference_points)
         if reference_points.shape[-1] == 2:
-            normalizer = spatial_shapes.flip(-1)[None, None, None, :, None]
-            return reference_points[:, :, None, :, None, :] + \
-                offsets / normalizer
+            # (W, H) per level over (heads, levels, points, 2): one fused
+            # pass, the same values as reference + offsets / (W, H)
+            normalizer = spatial_shapes.flip(-1).to(offsets.dtype)[
+                None, :, None].expand(offsets.shape[2:]).contiguous()
+            return torch.addcdiv(reference_points[:, :, None, :, None, :],
+                                 offsets, normalizer)
         if reference_points.shape[-1] == 4:
             return reference_points[:, :, None, :, None, :2] \
                 + offsets / self.num_points \
@@ -202,8 +205,8 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
         assert int((spatial_shapes[:, 0] * spatial_shapes[:, 1]).sum()) \
             == num_keys, 'spatial_shapes do not add up to the value length'
         value = self.value_proj(value)
-        if key_padding_mask is not None:
-            value = value.masked_fill(key_padding_mask[..., None], 0.0)
+        if key_padding_mask is not None:  # in place: value_proj's output
+            value.masked_fill_(key_padding_mask[..., None], 0.0)
         value = value.view(bs, num_keys, self.num_heads, -1)
         logits = self.attention_weights(query).view(
             bs, num_queries, self.num_heads,

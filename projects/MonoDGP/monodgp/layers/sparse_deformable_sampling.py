@@ -19,7 +19,6 @@ import warnings
 from typing import Tuple
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor
 from torch.autograd import Function
 
@@ -46,12 +45,29 @@ def _padded_value(value: Tensor, shapes) -> Tensor:
         level by level, each (H + 3) x (W + 3) row-major.
     """
     bs, _, num_heads, head_dims = value.shape
-    pad = (0, 0, 0, 0, _PAD_BEFORE, _PAD_AFTER, _PAD_BEFORE, _PAD_AFTER)
+    border = _PAD_BEFORE + _PAD_AFTER
+    areas = [(h + border) * (w + border) for h, w in shapes]
+    # one copy of value and zeros on the borders only (F.pad + cat would
+    # write every element three times)
+    padded = value.new_empty(bs, sum(areas), num_heads, head_dims)
     levels = value.split([h * w for h, w in shapes], dim=1)
-    return torch.cat([
-        F.pad(level.view(bs, h, w, num_heads, head_dims), pad).flatten(1, 2)
-        for level, (h, w) in zip(levels, shapes)
-    ], 1)
+    for level, (h, w), area, start in zip(levels, shapes, areas,
+                                          _starts(areas)):
+        view = padded[:, start:start + area].view(bs, h + border, w + border,
+                                                  num_heads, head_dims)
+        view[:, :_PAD_BEFORE] = 0
+        view[:, _PAD_BEFORE + h:] = 0
+        view[:, _PAD_BEFORE:_PAD_BEFORE + h, :_PAD_BEFORE] = 0
+        view[:, _PAD_BEFORE:_PAD_BEFORE + h, _PAD_BEFORE + w:] = 0
+        view[:, _PAD_BEFORE:_PAD_BEFORE + h,
+             _PAD_BEFORE:_PAD_BEFORE + w] = level.view(
+                 bs, h, w, num_heads, head_dims)
+    return padded
+
+
+def _starts(areas) -> list:
+    """First index of each block of sizes ``areas``."""
+    return [sum(areas[:i]) for i in range(len(areas))]
 
 
 def _corners(locations: Tensor,
@@ -59,9 +75,11 @@ def _corners(locations: Tensor,
     """Lower bilinear neighbour in the padded map and the fraction.
 
     Args:
-        locations (Tensor): Normalised coordinates along one axis, in
-            [0, 1] inside the map.
-        size (Tensor): Pixels of the unpadded map, broadcastable.
+        locations (Tensor): Normalised coordinates, in [0, 1] inside the
+            map, (..., num_heads, num_levels, num_points, 2).
+        size (Tensor): Pixels (W, H) of the unpadded map of each level,
+            (num_heads, num_levels, num_points, 2), contiguous (a full
+            operand keeps the elementwise loops long).
 
     Returns:
         tuple: ``(lower, frac)``: the lower neighbour's index in the padded
@@ -99,7 +117,9 @@ class _RowSparseMatmul(Function):
                 dense: Tensor) -> Tensor:
         ctx.save_for_backward(weights, cols, crow, dense)
         matrix = _csr(crow, cols, weights, dense.shape[0])
-        return torch.sparse.mm(matrix, dense)
+        # beta=0 into an empty result: no zero fill and copy of the output
+        out = dense.new_empty(matrix.shape[0], dense.shape[1])
+        return torch.addmm(out, matrix, dense, beta=0.0, out=out)
 
     @staticmethod
     def backward(ctx, grad_out: Tensor):
@@ -154,34 +174,37 @@ def multi_scale_deformable_attn_sparse(value: Tensor,
     int_dtype = (torch.int32 if num_rows * per_row < _INT32_LIMIT
                  and num_cols < _INT32_LIMIT else torch.int64)
     dtype, device = sampling_locations.dtype, value.device
-    heights = torch.tensor([h for h, _ in shapes], dtype=dtype,
-                           device=device).view(num_levels, 1)
-    widths = torch.tensor([w for _, w in shapes], dtype=dtype,
-                          device=device).view(num_levels, 1)
-    x0, fx = _corners(sampling_locations[..., 0], widths)
-    y0, fy = _corners(sampling_locations[..., 1], heights)
+    # per-level constants over the whole (heads, levels, points) block
+    points = (num_heads, num_levels, num_points)
+    size = torch.tensor([[w, h] for h, w in shapes], dtype=dtype,
+                        device=device).view(1, num_levels, 1, 2).expand(
+                            *points, 2).contiguous()
+    lower, frac = _corners(sampling_locations, size)
+    (x0, y0), (fx, fy) = lower.unbind(-1), frac.unbind(-1)
     # column of padded key (b, y, x, h) in padded.reshape(num_cols, .):
     # (b * padded_keys + start_l + y * padded_w_l + x) * heads + h; exact
     # in the sampling dtype (far below 2 ** 24 for any feature map)
-    padded_w = [w + _PAD_BEFORE + _PAD_AFTER for _, w in shapes]
-    areas = [(h + _PAD_BEFORE + _PAD_AFTER) * pw
-             for (h, _), pw in zip(shapes, padded_w)]
-    starts = [sum(areas[:lvl]) for lvl in range(num_levels)]
-    row_stride = torch.tensor(padded_w, dtype=dtype,
-                              device=device).view(num_levels, 1) * num_heads
+    border = _PAD_BEFORE + _PAD_AFTER
+    padded_w = [w + border for _, w in shapes]
+    starts = _starts([(h + border) * pw
+                      for (h, _), pw in zip(shapes, padded_w)])
+    row_stride = torch.tensor(padded_w, dtype=dtype, device=device).view(
+        num_levels, 1).mul(num_heads).expand(points).contiguous()
     base = (torch.arange(bs, dtype=dtype, device=device).view(
         bs, 1, 1, 1, 1) * (padded.shape[1] * num_heads) +
             torch.arange(num_heads, dtype=dtype, device=device).view(
                 1, 1, num_heads, 1, 1) +
             torch.tensor(starts, dtype=dtype, device=device).view(
-                1, 1, 1, num_levels, 1) * num_heads)
+                1, 1, 1, num_levels, 1) * num_heads).expand(
+                    bs, 1, *points).contiguous()
     col00 = torch.addcmul(base, y0, row_stride).add_(
         x0, alpha=num_heads).to(int_dtype)
     # the four corners (y, x) = 00, 01, 10, 11 of each sampling point
+    row_stride = row_stride.to(int_dtype)
     corner_offsets = torch.stack([
         torch.zeros_like(row_stride), row_stride * 0 + num_heads,
         row_stride, row_stride + num_heads
-    ], -1).to(int_dtype)  # (num_levels, 1, 4)
+    ], -1)  # (num_heads, num_levels, num_points, 4)
     cols = (col00.unsqueeze(-1) + corner_offsets).reshape(-1)
     weight_y1 = attention_weights * fy.to(attention_weights.dtype)
     weight_y0 = attention_weights - weight_y1
