@@ -118,6 +118,9 @@ def test_backends_and_the_official_ratio(tmp_path):
     data = json.loads(out.read_text())
     assert data['official']['latency_median_s'] == 2.0
     assert data['official']['threads'] == 1
+    # timed before and after the plugin, the runs pooled
+    assert data['official']['latency_runs'] == 2
+    assert data['official']['latency_median_after_s'] == 2.0
     result = data['results'][SMALL]
     assert list(result['backends']) == backends
     printed = proc.stdout

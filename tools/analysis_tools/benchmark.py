@@ -6,8 +6,9 @@ all taken) prints a markdown table and writes a JSON of the measurements of
 ``projects.MonoDGP.monodgp.analysis.benchmark`` (its docstring says what
 each key means); with several configs each runs in its own subprocess (so
 that one config's memory does not hide the next one's peak). With
-``--official`` the official code is timed in the same run, before the
-plugin, and every backend's ratio to it is printed.
+``--official`` the official code is timed in the same run, before and
+after the plugin (the runs pooled), and every backend's ratio to it is
+printed.
 
 Usage::
 
@@ -33,8 +34,8 @@ REPO_ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 sys.path.insert(0, REPO_ROOT)
 
 from projects.MonoDGP.monodgp.analysis.benchmark import (  # noqa: E402
-    BACKENDS, BenchmarkSettings, benchmark_config, environment,
-    expand_configs, official_latency)
+    BACKENDS, BenchmarkSettings, benchmark_config, bracketed_official,
+    environment, expand_configs, official_latency)
 
 #: the official code's CPU harness (shared/ beside the clone)
 DEFAULT_HARNESS = osp.join(REPO_ROOT, '..', 'shared', 'tools',
@@ -177,6 +178,11 @@ def latency_table(results, official=None):
     if official:
         rows.append(f"| official MonoDGP | torch {official['torch']} | "
                     f'{cells(official)} | 1.00 |')
+        if 'latency_median_before_s' in official:
+            rows.append(
+                '| official, before / after the plugin | | '
+                f"{official['latency_median_before_s']:.3f} / "
+                f"{official['latency_median_after_s']:.3f} (medians) | |")
     for r in results:
         for backend, timed in r.get('backends', {}).items():
             ratio = '-'
@@ -214,6 +220,9 @@ def main(argv=None):
                 config=path,
                 error=f'exit status {err.returncode} (traceback above; '
                 'run this config alone to reproduce)')
+    if official is not None:  # again after: see bracketed_official
+        print('timing the official code again', file=sys.stderr, flush=True)
+        official = bracketed_official(official, official_latency(settings))
     env = environment(settings)
     env['load_avg_1m_before'] = load_before
     print(markdown_table(list(results.values())))

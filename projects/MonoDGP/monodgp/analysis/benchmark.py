@@ -51,7 +51,9 @@ is already normalised). :func:`benchmark_config` measures, per config:
 :func:`official_latency` times the official MonoDGP code with its
 ``official_cpu_harness.py latency`` in its own venv, with the same threads,
 runs and warm-up (its input is the same 384x1280 KITTI-shaped batch of 1;
-its time is the raw forward, the plugin's includes the decoding).
+its time is the raw forward, the plugin's includes the decoding);
+``tools/analysis_tools/benchmark.py`` times it before and after the plugin
+and pools the runs (:func:`bracketed_official`).
 """
 import contextlib
 import copy
@@ -85,7 +87,8 @@ __all__ = [
     'BACKENDS', 'OFFICIAL_SHAPE', 'BenchmarkSettings', 'expand_configs',
     'PeakMemory', 'time_calls', 'measure_latency', 'backend_runner',
     'measure_training', 'count_macs', 'count_macs_torch', 'profile',
-    'benchmark_config', 'official_latency', 'environment'
+    'benchmark_config', 'official_latency', 'bracketed_official',
+    'environment'
 ]
 
 #: what runs inference: torch fp32, torch bf16 autocast (each also with the
@@ -597,9 +600,37 @@ def official_latency(settings):
         latency_min_s=timed['min_s'],
         latency_max_s=timed['max_s'],
         latency_runs=len(timed['times_s']),
+        latency_times_s=list(timed['times_s']),
         threads=threads,
         torch=data['_env']['torch'],
         harness=settings.official_harness)
+
+
+def bracketed_official(before: dict, after: dict) -> dict:
+    """One official timing from runs before and after the plugin's.
+
+    The machine's speed drifts within a run; timing the official code on
+    both sides of the plugin and pooling the runs keeps the ratio from
+    depending on which side of a drift each landed.
+
+    Args:
+        before, after (dict): :func:`official_latency` results.
+
+    Returns:
+        dict: ``before`` with the median of the pooled runs, the smaller
+        minimum and the larger maximum, plus ``latency_median_before_s``
+        and ``latency_median_after_s``.
+    """
+    times = before['latency_times_s'] + after['latency_times_s']
+    return dict(
+        before,
+        latency_median_s=statistics.median(times),
+        latency_min_s=min(before['latency_min_s'], after['latency_min_s']),
+        latency_max_s=max(before['latency_max_s'], after['latency_max_s']),
+        latency_runs=len(times),
+        latency_times_s=times,
+        latency_median_before_s=before['latency_median_s'],
+        latency_median_after_s=after['latency_median_s'])
 
 
 def environment(settings):

@@ -144,12 +144,12 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
         if reference_points.shape[-1] == 6:
             reference_points = box6d_to_sampling_box(reference_points)
         if reference_points.shape[-1] == 2:
-            # (W, H) per level over (heads, levels, points, 2): one fused
-            # pass, the same values as reference + offsets / (W, H)
+            # (W, H) per level in the offsets' dtype over (heads, levels,
+            # points, 2): long elementwise loops, no integer promotion
             normalizer = spatial_shapes.flip(-1).to(offsets.dtype)[
                 None, :, None].expand(offsets.shape[2:]).contiguous()
-            return torch.addcdiv(reference_points[:, :, None, :, None, :],
-                                 offsets, normalizer)
+            return reference_points[:, :, None, :, None, :] + \
+                offsets / normalizer
         if reference_points.shape[-1] == 4:
             return reference_points[:, :, None, :, None, :2] \
                 + offsets / self.num_points \
