@@ -101,18 +101,24 @@ def official_waymo_python():
     return next((c for c in candidates if c and osp.isfile(c)), None)
 
 
-#: a stand-in for official_cpu_harness.py: writes its latency JSON
+#: a stand-in for official_cpu_harness.py: writes its latency / train JSON
 FAKE_HARNESS = '''
 import json, os, sys
 args = sys.argv[1:]
 threads = args[args.index('--threads') + 1]
-runs = int(args[args.index('--runs') + 1])
-with open(os.path.join(os.environ['MONODGP_RESULTS'], 'latency.json'),
-          'w') as f:
-    json.dump({'by_threads': {threads: {'median_s': 2.0, 'min_s': 1.5,
-                                        'max_s': 2.5,
-                                        'times_s': [2.0] * runs}},
-               '_env': {'torch': 'fake'}}, f)
+out = os.environ['MONODGP_RESULTS']
+if args[0] == 'latency':
+    runs = int(args[args.index('--runs') + 1])
+    with open(os.path.join(out, 'latency.json'), 'w') as f:
+        json.dump({'by_threads': {threads: {'median_s': 2.0, 'min_s': 1.5,
+                                            'max_s': 2.5,
+                                            'times_s': [2.0] * runs}},
+                   '_env': {'torch': 'fake'}}, f)
+else:
+    steps = int(args[args.index('--steps') + 1])
+    with open(os.path.join(out, 'train.json'), 'w') as f:
+        json.dump({'steps': [{'step_s': 99.0, 'warmup': True}] +
+                   [{'step_s': 40.0 + i} for i in range(steps)]}, f)
 '''
 
 

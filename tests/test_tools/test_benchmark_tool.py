@@ -130,3 +130,25 @@ def test_backends_and_the_official_ratio(tmp_path):
         ratio = timed['latency_median_s'] / 2.0
         assert f'| {backend} | ' in printed
         assert f'| {ratio:.2f} |' in printed
+    assert 'ratio to official' in printed and \
+        '| official MonoDGP | 40' not in printed  # --no-train
+
+
+def test_official_training_step_beside_the_plugin(tmp_path):
+    """Without --no-train the official step is timed too (before and after
+    the plugin, its warm-up step dropped) and the plugin's gets a ratio."""
+    root, harness = fake_official(tmp_path)
+    out = tmp_path / 'bench.json'
+    proc = run_tool_script(
+        TOOL, SMALL, '--shape', '384', '1280', '--runs', '1', '--warmup',
+        '0', '--threads', '1', '--train-batch', '1', '--train-runs', '2',
+        '--no-flops', '--json', out, '--official', root,
+        '--official-harness', harness)
+    assert proc.returncode == 0, proc.stderr
+    official = json.loads(out.read_text())['official']
+    assert official['train_step_times_s'] == [40.0, 41.0] * 2
+    assert official['train_step_median_s'] == 40.5
+    step = json.loads(out.read_text())['results'][SMALL]['train_steps']['1']
+    assert '| official MonoDGP | 40.50 / 40.00 / 41.00 | 1.00 |' \
+        in proc.stdout
+    assert f"| {step['median_s'] / 40.5:.2f} |" in proc.stdout

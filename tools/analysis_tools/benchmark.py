@@ -35,7 +35,7 @@ sys.path.insert(0, REPO_ROOT)
 
 from projects.MonoDGP.monodgp.analysis.benchmark import (  # noqa: E402
     BACKENDS, BenchmarkSettings, benchmark_config, bracketed_official,
-    environment, expand_configs, official_latency)
+    environment, expand_configs, official_latency, official_train_step)
 
 #: the official code's CPU harness (shared/ beside the clone)
 DEFAULT_HARNESS = osp.join(REPO_ROOT, '..', 'shared', 'tools',
@@ -195,6 +195,43 @@ def latency_table(results, official=None):
     return '\n'.join(rows)
 
 
+def time_official(settings):
+    """The official latency and, unless ``--no-train``, training step."""
+    timed = official_latency(settings)
+    if not settings.no_train and settings.train_batch:
+        timed.update(official_train_step(settings))
+    return timed
+
+
+def train_table(results, official):
+    """The training step of each config beside the official one."""
+    batch = official['train_batch']
+    rows = [
+        f'| config | train step bs{batch} median / min / max (s) | ratio to '
+        'official (median) |', '|---|---|---|'
+    ]
+
+    def cells(timed):
+        return (f"{timed['median_s']:.2f} / {timed['min_s']:.2f} / "
+                f"{timed['max_s']:.2f}")
+
+    rows.append('| official MonoDGP | ' + cells(
+        {k[len('train_step_'):]: v for k, v in official.items()
+         if k.startswith('train_step_')}) + ' | 1.00 |')
+    if 'train_step_median_before_s' in official:
+        rows.append('| official, before / after the plugin | '
+                    f"{official['train_step_median_before_s']:.2f} / "
+                    f"{official['train_step_median_after_s']:.2f} (medians) "
+                    '| |')
+    for r in results:
+        timed = r.get('train_steps', {}).get(str(batch))
+        if timed and 'median_s' in timed:
+            ratio = timed['median_s'] / official['train_step_median_s']
+            rows.append(f"| {osp.basename(r['config'])} | {cells(timed)} | "
+                        f'{ratio:.2f} |')
+    return '\n'.join(rows)
+
+
 def main(argv=None):
     """Benchmark every config and print / write the results."""
     args = parse_args(argv)
@@ -206,7 +243,7 @@ def main(argv=None):
     official = None
     if args.official is not None:
         print('timing the official code', file=sys.stderr, flush=True)
-        official = official_latency(settings)
+        official = time_official(settings)
     results = {}
     for path in configs:
         print(f'benchmarking {path}', file=sys.stderr, flush=True)
@@ -222,12 +259,14 @@ def main(argv=None):
                 'run this config alone to reproduce)')
     if official is not None:  # again after: see bracketed_official
         print('timing the official code again', file=sys.stderr, flush=True)
-        official = bracketed_official(official, official_latency(settings))
+        official = bracketed_official(official, time_official(settings))
     env = environment(settings)
     env['load_avg_1m_before'] = load_before
     print(markdown_table(list(results.values())))
     if official or len(args.backend) > 1 or args.backend != ['torch']:
         print('\n' + latency_table(list(results.values()), official))
+    if official and 'train_step_median_s' in official:
+        print('\n' + train_table(list(results.values()), official))
     print('\n' + ', '.join(f'{k}={v}' for k, v in env.items()))
     if args.json:
         os.makedirs(osp.dirname(osp.abspath(args.json)), exist_ok=True)

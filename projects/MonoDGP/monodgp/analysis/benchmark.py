@@ -87,7 +87,8 @@ __all__ = [
     'BACKENDS', 'OFFICIAL_SHAPE', 'BenchmarkSettings', 'expand_configs',
     'PeakMemory', 'time_calls', 'measure_latency', 'backend_runner',
     'measure_training', 'count_macs', 'count_macs_torch', 'profile',
-    'benchmark_config', 'official_latency', 'bracketed_official',
+    'benchmark_config', 'official_latency', 'official_train_step',
+    'bracketed_official',
     'environment'
 ]
 
@@ -566,34 +567,18 @@ def official_latency(settings):
 
     Returns:
         dict: ``latency_median_s`` / ``min`` / ``max``, ``latency_runs``,
-        ``threads``, ``torch`` (the official venv's) and the harness path.
+        ``latency_times_s``, ``threads``, ``torch`` (the official venv's)
+        and the harness path.
 
     Raises:
         ValueError: If the official folder, its venv or the harness is
             missing, or the shape is not the harness's 384x1280.
     """
-    root = settings.official
-    python = osp.join(root or '', 'venv', 'bin', 'python')
-    if not root or not osp.isfile(python):
-        raise ValueError('--official needs OFFICIAL_DIR with venv/bin/python '
-                         f'and MonoDGP/ (got {root!r})')
-    if not (settings.official_harness
-            and osp.isfile(settings.official_harness)):
-        raise ValueError(
-            f'official harness {settings.official_harness!r} does '
-            'not exist (--official-harness)')
     if tuple(settings.shape) != OFFICIAL_SHAPE or settings.batch != 1:
         raise ValueError('--official times batch 1 at 384x1280 only')
     threads = settings.threads or torch.get_num_threads()
-    with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, OFFICIAL_DIR=root, MONODGP_RESULTS=tmp)
-        subprocess.run([
-            python, settings.official_harness, 'latency', '--runs',
-            str(settings.runs), '--warmup', str(settings.warmup),
-            '--threads', str(threads)
-        ], check=True, env=env, stdout=subprocess.DEVNULL)
-        with open(osp.join(tmp, 'latency.json')) as f:
-            data = json.load(f)
+    data = _run_harness(settings, 'latency', 'latency.json', '--runs',
+                        str(settings.runs), '--warmup', str(settings.warmup))
     timed = data['by_threads'][str(threads)]
     return dict(
         latency_median_s=timed['median_s'],
@@ -606,6 +591,54 @@ def official_latency(settings):
         harness=settings.official_harness)
 
 
+def _run_harness(settings, section: str, result_file: str, *args) -> dict:
+    """Run one section of the official harness with this run's threads in
+    the official venv; the JSON it writes."""
+    root = settings.official
+    python = osp.join(root or '', 'venv', 'bin', 'python')
+    if not root or not osp.isfile(python):
+        raise ValueError('--official needs OFFICIAL_DIR with venv/bin/python '
+                         f'and MonoDGP/ (got {root!r})')
+    if not (settings.official_harness
+            and osp.isfile(settings.official_harness)):
+        raise ValueError(
+            f'official harness {settings.official_harness!r} does '
+            'not exist (--official-harness)')
+    threads = settings.threads or torch.get_num_threads()
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, OFFICIAL_DIR=root, MONODGP_RESULTS=tmp)
+        subprocess.run(
+            [python, settings.official_harness, section, *args, '--threads',
+             str(threads)],
+            check=True, env=env, stdout=subprocess.DEVNULL)
+        with open(osp.join(tmp, result_file)) as f:
+            return json.load(f)
+
+
+def official_train_step(settings):
+    """The official training step at ``settings.train_batch[0]``, timed by
+    its harness (``train --batch B --steps train_runs``, 1 warm-up).
+
+    Returns:
+        dict: ``train_step_median_s`` / ``min`` / ``max``,
+        ``train_step_times_s`` and ``train_batch``.
+
+    Raises:
+        ValueError: As :func:`official_latency`.
+    """
+    batch = settings.train_batch[0]
+    data = _run_harness(settings, 'train', 'train.json', '--batch',
+                        str(batch), '--steps', str(settings.train_runs),
+                        '--train-warmup', '1')
+    times = [s['step_s'] for s in data['steps'] if not s.get('warmup')]
+    return dict(
+        train_step_median_s=statistics.median(times),
+        train_step_min_s=min(times),
+        train_step_max_s=max(times),
+        train_step_times_s=times,
+        train_batch=batch)
+
+
 def bracketed_official(before: dict, after: dict) -> dict:
     """One official timing from runs before and after the plugin's.
 
@@ -614,23 +647,32 @@ def bracketed_official(before: dict, after: dict) -> dict:
     depending on which side of a drift each landed.
 
     Args:
-        before, after (dict): :func:`official_latency` results.
+        before, after (dict): :func:`official_latency` results, updated
+            with :func:`official_train_step`'s where training was timed.
 
     Returns:
-        dict: ``before`` with the median of the pooled runs, the smaller
-        minimum and the larger maximum, plus ``latency_median_before_s``
-        and ``latency_median_after_s``.
+        dict: ``before`` with, for the latency and (where timed) the
+        training step, the median of the pooled runs, the smaller minimum,
+        the larger maximum and ``*_median_before_s`` /
+        ``*_median_after_s``.
     """
-    times = before['latency_times_s'] + after['latency_times_s']
-    return dict(
-        before,
-        latency_median_s=statistics.median(times),
-        latency_min_s=min(before['latency_min_s'], after['latency_min_s']),
-        latency_max_s=max(before['latency_max_s'], after['latency_max_s']),
-        latency_runs=len(times),
-        latency_times_s=times,
-        latency_median_before_s=before['latency_median_s'],
-        latency_median_after_s=after['latency_median_s'])
+    pooled = dict(before)
+    for key in ('latency', 'train_step'):
+        if f'{key}_times_s' not in before:
+            continue
+        times = before[f'{key}_times_s'] + after[f'{key}_times_s']
+        pooled.update({
+            f'{key}_median_s': statistics.median(times),
+            f'{key}_min_s': min(before[f'{key}_min_s'],
+                                after[f'{key}_min_s']),
+            f'{key}_max_s': max(before[f'{key}_max_s'],
+                                after[f'{key}_max_s']),
+            f'{key}_times_s': times,
+            f'{key}_median_before_s': before[f'{key}_median_s'],
+            f'{key}_median_after_s': after[f'{key}_median_s'],
+        })
+    pooled['latency_runs'] = len(pooled['latency_times_s'])
+    return pooled
 
 
 def environment(settings):
