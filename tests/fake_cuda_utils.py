@@ -201,11 +201,10 @@ class FakeCudaMode(TorchFunctionMode):
     def _tag_outputs(self, out, inputs, target):
         def visit(obj):
             if isinstance(obj, torch.Tensor):
-                if any(obj is t for t in inputs) and \
-                        device_of(obj) not in (None, target):
-                    obj = obj.clone()  # a real transfer returns a copy
-                if device_of(obj) is None or not any(obj is t
-                                                     for t in inputs):
+                is_input = any(obj is t for t in inputs)
+                if is_input and device_of(obj) not in (None, target):
+                    obj, is_input = obj.clone(), False  # a transfer copies
+                if not is_input or device_of(obj) is None:
                     tag(obj, target)
                     self.cuda_outputs += target == 'cuda'
                 return obj

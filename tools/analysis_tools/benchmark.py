@@ -35,7 +35,7 @@ sys.path.insert(0, REPO_ROOT)
 
 from projects.MonoDGP.monodgp.analysis.benchmark import (  # noqa: E402
     BACKENDS, BenchmarkSettings, benchmark_config, bracketed_official,
-    environment, expand_configs, official_latency, official_train_step)
+    environment, expand_configs, official_timings)
 
 #: the official code's CPU harness (shared/ beside the clone)
 DEFAULT_HARNESS = osp.join(REPO_ROOT, '..', 'shared', 'tools',
@@ -157,10 +157,23 @@ def markdown_table(results):
             f"| {osp.basename(r['config'])} | {r['params_total'] / 1e6:.3f} "
             f"| {r['params_trainable'] / 1e6:.3f} "
             f"| {_macs_cell(r)} "
-            f"| {r['latency_median_s']:.3f} / {r['latency_min_s']:.3f} / "
-            f"{r['latency_max_s']:.3f} | {steps} "
+            f"| {_spread(r, 'latency_')} | {steps} "
             f"| {_fmt(r['peak_mem_mb'], '.0f')} |")
     return '\n'.join(rows)
+
+
+def _spread(timed, prefix='', fmt='.3f'):
+    """``median / min / max`` of ``timed[prefix + 'median_s']`` etc."""
+    return ' / '.join(
+        format(timed[f'{prefix}{stat}_s'], fmt)
+        for stat in ('median', 'min', 'max'))
+
+
+def _before_after_row(official, prefix, fmt, empty_cells):
+    """The medians of the official runs before and after the plugin."""
+    return (f'| official, before / after the plugin |{empty_cells} '
+            f"{official[prefix + 'median_before_s']:{fmt}} / "
+            f"{official[prefix + 'median_after_s']:{fmt}} (medians) | |")
 
 
 def latency_table(results, official=None):
@@ -171,18 +184,11 @@ def latency_table(results, official=None):
         'official (median) |', '|---|---|---|---|'
     ]
 
-    def cells(r):
-        return (f"{r['latency_median_s']:.3f} / {r['latency_min_s']:.3f} / "
-                f"{r['latency_max_s']:.3f}")
-
     if official:
         rows.append(f"| official MonoDGP | torch {official['torch']} | "
-                    f'{cells(official)} | 1.00 |')
+                    f"{_spread(official, 'latency_')} | 1.00 |")
         if 'latency_median_before_s' in official:
-            rows.append(
-                '| official, before / after the plugin | | '
-                f"{official['latency_median_before_s']:.3f} / "
-                f"{official['latency_median_after_s']:.3f} (medians) | |")
+            rows.append(_before_after_row(official, 'latency_', '.3f', ' |'))
     for r in results:
         for backend, timed in r.get('backends', {}).items():
             ratio = '-'
@@ -191,16 +197,8 @@ def latency_table(results, official=None):
                     timed['latency_median_s'] /
                     official['latency_median_s'], '.2f')
             rows.append(f"| {osp.basename(r['config'])} | {backend} | "
-                        f'{cells(timed)} | {ratio} |')
+                        f"{_spread(timed, 'latency_')} | {ratio} |")
     return '\n'.join(rows)
-
-
-def time_official(settings):
-    """The official latency and, unless ``--no-train``, training step."""
-    timed = official_latency(settings)
-    if not settings.no_train and settings.train_batch:
-        timed.update(official_train_step(settings))
-    return timed
 
 
 def train_table(results, official):
@@ -211,24 +209,16 @@ def train_table(results, official):
         'official (median) |', '|---|---|---|'
     ]
 
-    def cells(timed):
-        return (f"{timed['median_s']:.2f} / {timed['min_s']:.2f} / "
-                f"{timed['max_s']:.2f}")
-
-    rows.append('| official MonoDGP | ' + cells(
-        {k[len('train_step_'):]: v for k, v in official.items()
-         if k.startswith('train_step_')}) + ' | 1.00 |')
+    rows.append('| official MonoDGP | '
+                f"{_spread(official, 'train_step_', '.2f')} | 1.00 |")
     if 'train_step_median_before_s' in official:
-        rows.append('| official, before / after the plugin | '
-                    f"{official['train_step_median_before_s']:.2f} / "
-                    f"{official['train_step_median_after_s']:.2f} (medians) "
-                    '| |')
+        rows.append(_before_after_row(official, 'train_step_', '.2f', ''))
     for r in results:
         timed = r.get('train_steps', {}).get(str(batch))
         if timed and 'median_s' in timed:
             ratio = timed['median_s'] / official['train_step_median_s']
-            rows.append(f"| {osp.basename(r['config'])} | {cells(timed)} | "
-                        f'{ratio:.2f} |')
+            rows.append(f"| {osp.basename(r['config'])} | "
+                        f"{_spread(timed, fmt='.2f')} | {ratio:.2f} |")
     return '\n'.join(rows)
 
 
@@ -243,7 +233,7 @@ def main(argv=None):
     official = None
     if args.official is not None:
         print('timing the official code', file=sys.stderr, flush=True)
-        official = time_official(settings)
+        official = official_timings(settings)
     results = {}
     for path in configs:
         print(f'benchmarking {path}', file=sys.stderr, flush=True)
@@ -259,7 +249,7 @@ def main(argv=None):
                 'run this config alone to reproduce)')
     if official is not None:  # again after: see bracketed_official
         print('timing the official code again', file=sys.stderr, flush=True)
-        official = bracketed_official(official, time_official(settings))
+        official = bracketed_official(official, official_timings(settings))
     env = environment(settings)
     env['load_avg_1m_before'] = load_before
     print(markdown_table(list(results.values())))

@@ -88,8 +88,7 @@ __all__ = [
     'PeakMemory', 'time_calls', 'measure_latency', 'backend_runner',
     'measure_training', 'count_macs', 'count_macs_torch', 'profile',
     'benchmark_config', 'official_latency', 'official_train_step',
-    'bracketed_official',
-    'environment'
+    'official_timings', 'bracketed_official', 'environment'
 ]
 
 #: what runs inference: torch fp32, torch bf16 autocast (each also with the
@@ -576,7 +575,7 @@ def official_latency(settings):
     """
     if tuple(settings.shape) != OFFICIAL_SHAPE or settings.batch != 1:
         raise ValueError('--official times batch 1 at 384x1280 only')
-    threads = settings.threads or torch.get_num_threads()
+    threads = _harness_threads(settings)
     data = _run_harness(settings, 'latency', 'latency.json', '--runs',
                         str(settings.runs), '--warmup', str(settings.warmup))
     timed = data['by_threads'][str(threads)]
@@ -604,15 +603,18 @@ def _run_harness(settings, section: str, result_file: str, *args) -> dict:
         raise ValueError(
             f'official harness {settings.official_harness!r} does '
             'not exist (--official-harness)')
-    threads = settings.threads or torch.get_num_threads()
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, OFFICIAL_DIR=root, MONODGP_RESULTS=tmp)
         subprocess.run(
             [python, settings.official_harness, section, *args, '--threads',
-             str(threads)],
+             str(_harness_threads(settings))],
             check=True, env=env, stdout=subprocess.DEVNULL)
         with open(osp.join(tmp, result_file)) as f:
             return json.load(f)
+
+
+def _harness_threads(settings) -> int:
+    return settings.threads or torch.get_num_threads()
 
 
 def official_train_step(settings):
@@ -639,6 +641,15 @@ def official_train_step(settings):
         train_batch=batch)
 
 
+def official_timings(settings):
+    """:func:`official_latency` and, unless ``no_train``,
+    :func:`official_train_step`, in one dict."""
+    timed = official_latency(settings)
+    if not settings.no_train and settings.train_batch:
+        timed.update(official_train_step(settings))
+    return timed
+
+
 def bracketed_official(before: dict, after: dict) -> dict:
     """One official timing from runs before and after the plugin's.
 
@@ -647,8 +658,7 @@ def bracketed_official(before: dict, after: dict) -> dict:
     depending on which side of a drift each landed.
 
     Args:
-        before, after (dict): :func:`official_latency` results, updated
-            with :func:`official_train_step`'s where training was timed.
+        before, after (dict): :func:`official_timings` results.
 
     Returns:
         dict: ``before`` with, for the latency and (where timed) the

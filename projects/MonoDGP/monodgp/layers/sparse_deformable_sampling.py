@@ -33,6 +33,23 @@ _INT32_LIMIT = 2**31
 _PAD_BEFORE, _PAD_AFTER = 1, 2
 
 
+def _padded_layout(shapes) -> Tuple[list, list, list]:
+    """Where each level's bordered map lies in the padded value.
+
+    Args:
+        shapes (list[tuple[int, int]]): (H, W) of each level.
+
+    Returns:
+        tuple[list[int]]: Padded (H + 3, W + 3) sizes as ``heights``,
+        ``widths`` and the first padded key of each level, ``starts``.
+    """
+    border = _PAD_BEFORE + _PAD_AFTER
+    heights = [h + border for h, _ in shapes]
+    widths = [w + border for _, w in shapes]
+    areas = [h * w for h, w in zip(heights, widths)]
+    return heights, widths, [sum(areas[:i]) for i in range(len(areas))]
+
+
 def _padded_value(value: Tensor, shapes) -> Tensor:
     """``value`` with a zero border around every level's map.
 
@@ -45,29 +62,25 @@ def _padded_value(value: Tensor, shapes) -> Tensor:
         level by level, each (H + 3) x (W + 3) row-major.
     """
     bs, _, num_heads, head_dims = value.shape
-    border = _PAD_BEFORE + _PAD_AFTER
-    areas = [(h + border) * (w + border) for h, w in shapes]
+    heights, widths, starts = _padded_layout(shapes)
     # one copy of value and zeros on the borders only (F.pad + cat would
     # write every element three times)
-    padded = value.new_empty(bs, sum(areas), num_heads, head_dims)
+    padded = value.new_empty(bs, starts[-1] + heights[-1] * widths[-1],
+                             num_heads, head_dims)
     levels = value.split([h * w for h, w in shapes], dim=1)
-    for level, (h, w), area, start in zip(levels, shapes, areas,
-                                          _starts(areas)):
-        view = padded[:, start:start + area].view(bs, h + border, w + border,
-                                                  num_heads, head_dims)
+    for level, (h, w), ph, pw, start in zip(levels, shapes, heights, widths,
+                                            starts):
+        view = padded[:, start:start + ph * pw].view(bs, ph, pw, num_heads,
+                                                     head_dims)
+        inner_y, inner_x = (slice(_PAD_BEFORE, _PAD_BEFORE + h),
+                            slice(_PAD_BEFORE, _PAD_BEFORE + w))
         view[:, :_PAD_BEFORE] = 0
-        view[:, _PAD_BEFORE + h:] = 0
-        view[:, _PAD_BEFORE:_PAD_BEFORE + h, :_PAD_BEFORE] = 0
-        view[:, _PAD_BEFORE:_PAD_BEFORE + h, _PAD_BEFORE + w:] = 0
-        view[:, _PAD_BEFORE:_PAD_BEFORE + h,
-             _PAD_BEFORE:_PAD_BEFORE + w] = level.view(
-                 bs, h, w, num_heads, head_dims)
+        view[:, inner_y.stop:] = 0
+        view[:, inner_y, :_PAD_BEFORE] = 0
+        view[:, inner_y, inner_x.stop:] = 0
+        view[:, inner_y, inner_x] = level.view(bs, h, w, num_heads,
+                                               head_dims)
     return padded
-
-
-def _starts(areas) -> list:
-    """First index of each block of sizes ``areas``."""
-    return [sum(areas[:i]) for i in range(len(areas))]
 
 
 def _corners(locations: Tensor,
@@ -184,10 +197,7 @@ def multi_scale_deformable_attn_sparse(value: Tensor,
     # column of padded key (b, y, x, h) in padded.reshape(num_cols, .):
     # (b * padded_keys + start_l + y * padded_w_l + x) * heads + h; exact
     # in the sampling dtype (far below 2 ** 24 for any feature map)
-    border = _PAD_BEFORE + _PAD_AFTER
-    padded_w = [w + border for _, w in shapes]
-    starts = _starts([(h + border) * pw
-                      for (h, _), pw in zip(shapes, padded_w)])
+    _, padded_w, starts = _padded_layout(shapes)
     row_stride = torch.tensor(padded_w, dtype=dtype, device=device).view(
         num_levels, 1).mul(num_heads).expand(points).contiguous()
     base = (torch.arange(bs, dtype=dtype, device=device).view(
