@@ -23,8 +23,12 @@ def test_export_refuses_a_padded_size(tmp_path):
 def test_graph_has_standard_ops_only(exported):
     onnx = pytest.importorskip('onnx')
     graph = onnx.load(exported['onnx']).graph
-    ops = {node.op_type for node in graph.node}
+    ops = [node.op_type for node in graph.node]
     domains = {node.domain for node in graph.node}
-    assert 'GridSample' in ops  # deformable attention
+    # one GridSample per deformable attention, for all its levels (atlas)
+    attentions = [m for m in exported['model'].modules()
+                  if hasattr(m, 'cpu_sampler')]
+    assert len(attentions) > 0
+    assert ops.count('GridSample') == len(attentions)
     assert domains <= {'', 'ai.onnx'}  # no custom op
     assert [o.name for o in graph.output] == list(OUTPUT_NAMES)

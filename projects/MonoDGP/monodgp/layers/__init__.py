@@ -2,6 +2,7 @@
 from .box_aware_deformable_attention import (
     CPU_SAMPLERS, MonoDGPBoxAwareDeformableAttention, box6d_to_sampling_box,
     use_cpu_sampler)
+from .atlas_deformable_sampling import multi_scale_deformable_attn_atlas
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 from .monodgp_layers import (AttentionOutputOnly, DepthGuidedDecoder3D,
                              DepthGuidedDecoderLayer3D,
@@ -16,6 +17,7 @@ __all__ = [
     'DepthGuidedDecoderLayer3D', 'VisualDecoder2D', 'VisualDecoderLayer2D',
     'VisualEncoder', 'VisualEncoderLayer', 'group_self_attn_mask',
     'refine_reference', 'scale_by_valid_ratios',
-    'multi_scale_deformable_attn_sparse', 'AttentionOutputOnly',
+    'multi_scale_deformable_attn_sparse', 'multi_scale_deformable_attn_atlas',
+    'AttentionOutputOnly',
     'attention_outputs_only'
 ]

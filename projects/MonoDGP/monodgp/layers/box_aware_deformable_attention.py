@@ -17,6 +17,7 @@ from mmdet3d.registry import MODELS
 from torch import Tensor, nn
 
 from ..precision import float32
+from .atlas_deformable_sampling import multi_scale_deformable_attn_atlas
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
 CPU_SAMPLERS = {
     'sparse': multi_scale_deformable_attn_sparse,
     'grid_sample': multi_scale_deformable_attn_pytorch,  # mmcv's fallback
+    'atlas': multi_scale_deformable_attn_atlas,  # one grid_sample: export
 }
 
 
@@ -56,9 +58,10 @@ def use_cpu_sampler(model: nn.Module, sampler: str):
     """Switch every deformable attention of ``model`` to ``sampler``
     (a key of :data:`CPU_SAMPLERS`) inside the ``with`` block.
 
-    ``'grid_sample'`` is the path that tracers and ONNX export see as
-    standard ops (``GridSample``); the sparse sampler is a custom autograd
-    function with a sparse product that neither can trace.
+    ``'grid_sample'`` (mmcv's fallback) and ``'atlas'`` (one
+    ``grid_sample`` over all levels) are the paths that tracers and ONNX
+    export see as standard ops (``GridSample``); the sparse sampler is a
+    custom autograd function with a sparse product that neither can trace.
     """
     if sampler not in CPU_SAMPLERS:
         raise ValueError(f'sampler must be one of {sorted(CPU_SAMPLERS)}, '
@@ -87,9 +90,11 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
     Args:
         cpu_sampler (str): CPU implementation of the sampling: ``'sparse'``
             (one CSR x dense product, the faster one on CPU: README,
-            Benchmarks) or ``'grid_sample'`` (mmcv's fallback, the official
-            code's CPU path). Both compute the same values up to float
-            rounding; CUDA tensors always use mmcv's kernel.
+            Benchmarks), ``'grid_sample'`` (mmcv's fallback, the official
+            code's CPU path) or ``'atlas'`` (every level in one
+            ``grid_sample``, what the ONNX export traces). All compute the
+            same values up to float rounding; CUDA tensors always use
+            mmcv's kernel.
         **kwargs: Arguments of mmcv's ``MultiScaleDeformableAttention``.
     """
 

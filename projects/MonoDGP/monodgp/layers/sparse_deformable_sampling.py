@@ -22,7 +22,8 @@ import torch
 from torch import Tensor
 from torch.autograd import Function
 
-__all__ = ['multi_scale_deformable_attn_sparse']
+__all__ = ['multi_scale_deformable_attn_sparse', 'padded_layout',
+           'bordered_coords', 'level_sizes', 'PAD_BEFORE', 'PAD_AFTER']
 
 #: CSR indices are int32 (what MKL's sparse product takes) below this.
 _INT32_LIMIT = 2**31
@@ -30,10 +31,10 @@ _INT32_LIMIT = 2**31
 #: axis: any bilinear corner of a coordinate clamped to [-1, size] lands
 #: in the padded map, and a corner outside the map reads a zero, so no
 #: mask or index clamp per corner is needed (zero padding, as grid_sample).
-_PAD_BEFORE, _PAD_AFTER = 1, 2
+PAD_BEFORE, PAD_AFTER = 1, 2
 
 
-def _padded_layout(shapes) -> Tuple[list, list, list]:
+def padded_layout(shapes) -> Tuple[list, list, list]:
     """Where each level's bordered map lies in the padded value.
 
     Args:
@@ -43,7 +44,7 @@ def _padded_layout(shapes) -> Tuple[list, list, list]:
         tuple[list[int]]: Padded (H + 3, W + 3) sizes as ``heights``,
         ``widths`` and the first padded key of each level, ``starts``.
     """
-    border = _PAD_BEFORE + _PAD_AFTER
+    border = PAD_BEFORE + PAD_AFTER
     heights = [h + border for h, _ in shapes]
     widths = [w + border for _, w in shapes]
     areas = [h * w for h, w in zip(heights, widths)]
@@ -62,7 +63,7 @@ def _padded_value(value: Tensor, shapes) -> Tensor:
         level by level, each (H + 3) x (W + 3) row-major.
     """
     bs, _, num_heads, head_dims = value.shape
-    heights, widths, starts = _padded_layout(shapes)
+    heights, widths, starts = padded_layout(shapes)
     # one copy of value and zeros on the borders only (F.pad + cat would
     # write every element three times)
     padded = value.new_empty(bs, starts[-1] + heights[-1] * widths[-1],
@@ -72,15 +73,52 @@ def _padded_value(value: Tensor, shapes) -> Tensor:
                                             starts):
         view = padded[:, start:start + ph * pw].view(bs, ph, pw, num_heads,
                                                      head_dims)
-        inner_y, inner_x = (slice(_PAD_BEFORE, _PAD_BEFORE + h),
-                            slice(_PAD_BEFORE, _PAD_BEFORE + w))
-        view[:, :_PAD_BEFORE] = 0
+        inner_y, inner_x = (slice(PAD_BEFORE, PAD_BEFORE + h),
+                            slice(PAD_BEFORE, PAD_BEFORE + w))
+        view[:, :PAD_BEFORE] = 0
         view[:, inner_y.stop:] = 0
-        view[:, inner_y, :_PAD_BEFORE] = 0
+        view[:, inner_y, :PAD_BEFORE] = 0
         view[:, inner_y, inner_x.stop:] = 0
         view[:, inner_y, inner_x] = level.view(bs, h, w, num_heads,
                                                head_dims)
     return padded
+
+
+def level_sizes(shapes, points: Tuple[int, int, int], dtype: torch.dtype,
+                device: torch.device) -> Tensor:
+    """Pixels (W, H) of each level over a (heads, levels, points) block.
+
+    Returns:
+        Tensor: Has shape (num_heads, num_levels, num_points, 2),
+        contiguous (a full operand keeps the elementwise loops long).
+    """
+    num_heads, num_levels, num_points = points
+    return torch.tensor([[w, h] for h, w in shapes], dtype=dtype,
+                        device=device).view(1, num_levels, 1, 2).expand(
+                            num_heads, num_levels, num_points,
+                            2).contiguous()
+
+
+def bordered_coords(locations: Tensor,
+                    size: Tensor) -> Tuple[Tensor, Tensor]:
+    """Pixel coordinates in a level's bordered map, as is and clamped.
+
+    Args:
+        locations (Tensor): Normalised coordinates, in [0, 1] inside the
+            map, (..., num_heads, num_levels, num_points, 2).
+        size (Tensor): Pixels (W, H) of the unpadded map of each level,
+            (num_heads, num_levels, num_points, 2).
+
+    Returns:
+        tuple: ``(coord, clamped)``: the pixel coordinate (centres at
+        integers, ``align_corners=False``) shifted by the border, and that
+        clamped to [0, size + PAD_BEFORE]: beyond it both bilinear
+        neighbours are zero, and clamping keeps them so.
+    """
+    coord = torch.addcmul(
+        locations.new_tensor(PAD_BEFORE - 0.5), locations, size)
+    return coord, torch.clamp(coord, min=torch.zeros_like(size),
+                              max=size + PAD_BEFORE)
 
 
 def _corners(locations: Tensor,
@@ -99,13 +137,7 @@ def _corners(locations: Tensor,
         map (float, integral) and the weight of the upper neighbour
         (NaN where the location is not finite, as grid_sample's output).
     """
-    # pixel coordinate (centres at integers, align_corners=False) shifted
-    # by the border: locations * size - 0.5 + _PAD_BEFORE
-    coord = torch.addcmul(
-        locations.new_tensor(_PAD_BEFORE - 0.5), locations, size)
-    # beyond [-1, size] both neighbours are zero: clamping keeps them so
-    clamped = torch.clamp(coord, min=torch.zeros_like(size),
-                          max=size + _PAD_BEFORE)
+    coord, clamped = bordered_coords(locations, size)
     lower = clamped.detach().nan_to_num(0.0).floor_()
     # + coord * 0: NaN for a NaN / infinite location, else + 0
     return lower, torch.addcmul(clamped - lower, coord,
@@ -189,15 +221,13 @@ def multi_scale_deformable_attn_sparse(value: Tensor,
     dtype, device = sampling_locations.dtype, value.device
     # per-level constants over the whole (heads, levels, points) block
     points = (num_heads, num_levels, num_points)
-    size = torch.tensor([[w, h] for h, w in shapes], dtype=dtype,
-                        device=device).view(1, num_levels, 1, 2).expand(
-                            *points, 2).contiguous()
+    size = level_sizes(shapes, points, dtype, device)
     lower, frac = _corners(sampling_locations, size)
     (x0, y0), (fx, fy) = lower.unbind(-1), frac.unbind(-1)
     # column of padded key (b, y, x, h) in padded.reshape(num_cols, .):
     # (b * padded_keys + start_l + y * padded_w_l + x) * heads + h; exact
     # in the sampling dtype (far below 2 ** 24 for any feature map)
-    _, padded_w, starts = _padded_layout(shapes)
+    _, padded_w, starts = padded_layout(shapes)
     row_stride = torch.tensor(padded_w, dtype=dtype, device=device).view(
         num_levels, 1).mul(num_heads).expand(points).contiguous()
     base = (torch.arange(bs, dtype=dtype, device=device).view(

@@ -1,5 +1,6 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""The sparse CPU deformable-attention sampler against mmcv's fallback."""
+"""The CPU deformable-attention samplers (sparse product, one-grid_sample
+atlas) against mmcv's fallback."""
 import pytest
 import torch
 from mmcv.ops import MultiScaleDeformableAttention
@@ -7,9 +8,13 @@ from mmcv.ops.multi_scale_deform_attn import \
     multi_scale_deformable_attn_pytorch
 
 from projects.MonoDGP.monodgp.layers import (
-    MonoDGPBoxAwareDeformableAttention, sparse_deformable_sampling)
-from projects.MonoDGP.monodgp.layers.sparse_deformable_sampling import \
-    multi_scale_deformable_attn_sparse
+    MonoDGPBoxAwareDeformableAttention, multi_scale_deformable_attn_atlas,
+    multi_scale_deformable_attn_sparse, sparse_deformable_sampling)
+
+SAMPLERS = pytest.mark.parametrize(
+    'sampler',
+    [multi_scale_deformable_attn_sparse, multi_scale_deformable_attn_atlas],
+    ids=['sparse', 'atlas'])
 
 SHAPES = torch.tensor([[6, 10], [3, 5], [2, 3]])
 
@@ -39,12 +44,12 @@ def _outputs_and_grads(fn, inputs):
     return out, grads
 
 
-def test_matches_mmcv_fallback_in_float64():
+@SAMPLERS
+def test_matches_mmcv_fallback_in_float64(sampler):
     inputs = _inputs(torch.float64)
     ref, ref_grads = _outputs_and_grads(multi_scale_deformable_attn_pytorch,
                                         inputs)
-    out, grads = _outputs_and_grads(multi_scale_deformable_attn_sparse,
-                                    inputs)
+    out, grads = _outputs_and_grads(sampler, inputs)
     assert out.shape == ref.shape == (2, 7, 3 * 4)
     torch.testing.assert_close(out, ref, rtol=0, atol=1e-12)
     for name, grad, ref_grad in zip(('value', 'locations', 'weights'), grads,
@@ -59,7 +64,8 @@ def test_padded_value_leaves_no_memory_unwritten():
     deterministic = torch.are_deterministic_algorithms_enabled()
     torch.use_deterministic_algorithms(True)
     try:
-        test_matches_mmcv_fallback_in_float64()
+        test_matches_mmcv_fallback_in_float64(
+            multi_scale_deformable_attn_sparse)
     finally:
         torch.use_deterministic_algorithms(deterministic)
 
@@ -82,7 +88,8 @@ def test_int32_and_int64_index_paths_agree(monkeypatch):
     torch.testing.assert_close(out32, ref, rtol=1e-5, atol=1e-5)
 
 
-def test_far_outside_and_edge_locations_match_mmcv():
+@SAMPLERS
+def test_far_outside_and_edge_locations_match_mmcv(sampler):
     """Corners just inside, on and far beyond every border, exactly."""
     value, _, weights = _inputs(torch.float64, bs=1, num_queries=9)
     coords = torch.tensor([-3.0, -0.2, -1e-9, 0.0, 0.03, 0.5, 0.97, 1.0,
@@ -92,8 +99,7 @@ def test_far_outside_and_edge_locations_match_mmcv():
     locations = coords[pick]
     ref = multi_scale_deformable_attn_pytorch(value, SHAPES, locations,
                                               weights)
-    out = multi_scale_deformable_attn_sparse(value, SHAPES, locations,
-                                             weights)
+    out = sampler(value, SHAPES, locations, weights)
     torch.testing.assert_close(out, ref, rtol=0, atol=1e-12)
 
 
@@ -117,10 +123,13 @@ def test_attention_module_same_with_either_sampler(ref_dims, batch_first):
         spatial_shapes=SHAPES,
         level_start_index=torch.tensor([0, 60, 75]))
     out_sparse = attn(**kwargs)
+    attn.cpu_sampler = 'atlas'
+    out_atlas = attn(**kwargs)
     attn.cpu_sampler = 'grid_sample'
     out_grid = attn(**kwargs)
-    assert out_sparse.shape == query.shape
+    assert out_sparse.shape == out_atlas.shape == query.shape
     torch.testing.assert_close(out_sparse, out_grid, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(out_atlas, out_grid, rtol=1e-5, atol=1e-5)
     if ref_dims in (2, 4):  # mmcv's own module on mmcv's references
         mmcv_attn = MultiScaleDeformableAttention(
             embed_dims=16, num_heads=2, num_levels=3, num_points=2,
@@ -129,14 +138,14 @@ def test_attention_module_same_with_either_sampler(ref_dims, batch_first):
         torch.testing.assert_close(out_grid, mmcv_attn(**kwargs))
 
 
-def test_non_finite_locations_propagate_like_mmcv():
+@SAMPLERS
+def test_non_finite_locations_propagate_like_mmcv(sampler):
     value, locations, weights = (t.detach() for t in _inputs(torch.float32))
     locations[0, 1, 0, 0, 0, 0] = float('nan')
     locations[1, 2, 1, 1, 0, 1] = float('inf')
     ref = multi_scale_deformable_attn_pytorch(value, SHAPES, locations,
                                               weights)
-    out = multi_scale_deformable_attn_sparse(value, SHAPES, locations,
-                                             weights)
+    out = sampler(value, SHAPES, locations, weights)
     assert torch.equal(torch.isnan(out), torch.isnan(ref))
     finite = ~torch.isnan(ref)
     torch.testing.assert_close(out[finite], ref[finite], rtol=1e-5,
