@@ -9,12 +9,14 @@ untouched, the inference switch leaves training alone, and a bf16 training
 step gives float32 losses near fp32's and finite gradients.
 """
 import contextlib
+import warnings
 
 import pytest
 import torch
 from mmdet3d.registry import MODELS
 
 from model_utils import make_batch, model_cfg, set_scope, small_model
+from projects.MonoDGP.monodgp import precision
 from projects.MonoDGP.monodgp.precision import (BF16, FP32, float32,
                                                 to_float32)
 
@@ -179,3 +181,19 @@ def test_bf16_training_step(model):
     assert bf16_grads.keys() == fp32_grads.keys()
     assert all(torch.isfinite(g).all() for g in bf16_grads.values())
     assert all(g.dtype == torch.float32 for g in bf16_grads.values())
+
+
+@pytest.mark.parametrize('native', [True, False])
+def test_bf16_warns_where_the_cpu_emulates_it(monkeypatch, native):
+    """Without AVX512-BF16 / AMX oneDNN emulates bfloat16 (slower than
+    fp32): the switch says so, and stays silent where the CPU has it."""
+    monkeypatch.setattr(precision, 'cpu_has_native_bf16', lambda: native)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        with precision.autocast(BF16, 'cpu'):
+            pass
+        with precision.autocast(FP32, 'cpu'):
+            pass
+    emulated = [w for w in caught
+                if issubclass(w.category, precision.EmulatedBF16Warning)]
+    assert len(emulated) == (0 if native else 1)

@@ -28,13 +28,15 @@ back through the bfloat16 ops; no loss scaling (bfloat16 has float32's
 exponent range).
 """
 import contextlib
+import warnings
 from typing import Any, Callable
 
 import torch
 from torch import Tensor
 
 __all__ = ['PRECISIONS', 'FP32', 'BF16', 'check_precision', 'autocast',
-           'float32', 'to_float32']
+           'float32', 'to_float32', 'cpu_has_native_bf16',
+           'EmulatedBF16Warning']
 
 #: Default: every op in float32, what the official code computes.
 FP32 = 'fp32'
@@ -55,6 +57,17 @@ def check_precision(precision: str) -> str:
     return precision
 
 
+class EmulatedBF16Warning(UserWarning):
+    """bfloat16 asked for on a CPU that has no bfloat16 instructions."""
+
+
+def cpu_has_native_bf16() -> bool:
+    """Whether oneDNN has bfloat16 instructions on this CPU (AVX512-BF16
+    or AMX); without them it emulates bfloat16, slower than float32."""
+    check = getattr(torch.ops.mkldnn, '_is_mkldnn_bf16_supported', None)
+    return bool(check()) if check is not None else False
+
+
 def autocast(precision: str, device_type: str):
     """The autocast context of ``precision`` on ``device_type``.
 
@@ -68,6 +81,11 @@ def autocast(precision: str, device_type: str):
     """
     if check_precision(precision) == FP32:
         return contextlib.nullcontext()
+    if device_type == 'cpu' and not cpu_has_native_bf16():
+        warnings.warn(
+            'bf16 on a CPU without AVX512-BF16 or AMX: oneDNN emulates '
+            'bfloat16, which is slower than fp32 here (README, Benchmarks)',
+            EmulatedBF16Warning)
     return torch.autocast(device_type=device_type, dtype=torch.bfloat16)
 
 

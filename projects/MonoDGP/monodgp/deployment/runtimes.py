@@ -7,9 +7,12 @@ Both are optional (``requirements/deploy.txt``); a missing one raises
 CPU plugin would otherwise pick bfloat16 on CPUs with AMX / AVX512-BF16:
 its default ``INFERENCE_PRECISION_HINT`` there); ``openvino-bf16`` is that
 default, named for what it is
-(``tools/analysis_tools/compare_precision.py`` measures what it costs).
+(``tools/analysis_tools/compare_precision.py`` measures what it costs); on
+a CPU without bfloat16 instructions OpenVINO runs it in float32, and the
+session says so (``precision`` and a warning).
 """
 import os.path as osp
+import warnings
 from typing import Dict, Optional, Union
 
 import numpy as np
@@ -98,6 +101,15 @@ class OpenVINOSession:
         shape = model.inputs[0].get_partial_shape().to_shape()
         self.input_shape = tuple(int(v) for v in shape[-2:])
         self.compiled = core.compile_model(model, 'CPU', config)
+        #: what the CPU plugin runs: without bfloat16 instructions it
+        #: runs 'f32' whatever the hint asked
+        self.precision = self.compiled.get_property(
+            'INFERENCE_PRECISION_HINT').get_type_name()
+        if self.precision != OPENVINO_PRECISIONS[backend]:
+            warnings.warn(
+                f'{backend}: OpenVINO runs {self.precision} on this CPU, '
+                f'not {OPENVINO_PRECISIONS[backend]} (no bfloat16 '
+                f'instructions)')
         self.request = self.compiled.create_infer_request()
 
     def run(self, inputs: Dict[str, np.ndarray]) -> Dict[str, np.ndarray]:
