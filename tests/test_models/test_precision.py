@@ -188,10 +188,12 @@ def test_bf16_warns_where_the_cpu_emulates_it(monkeypatch, native):
     """Without AVX512-BF16 / AMX oneDNN emulates bfloat16 (slower than
     fp32): the switch says so, and stays silent where the CPU has it."""
     monkeypatch.setattr(precision, 'cpu_has_native_bf16', lambda: native)
+    precision._warn_emulated_bf16.cache_clear()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter('always')
-        with precision.autocast(BF16, 'cpu'):
-            pass
+        for _ in range(3):  # once per process, not per batch
+            with precision.autocast(BF16, 'cpu'):
+                pass
         with precision.autocast(FP32, 'cpu'):
             pass
     emulated = [w for w in caught

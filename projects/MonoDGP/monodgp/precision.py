@@ -28,6 +28,7 @@ back through the bfloat16 ops; no loss scaling (bfloat16 has float32's
 exponent range).
 """
 import contextlib
+import functools
 import warnings
 from typing import Any, Callable
 
@@ -68,6 +69,16 @@ def cpu_has_native_bf16() -> bool:
     return bool(check()) if check is not None else False
 
 
+@functools.lru_cache(maxsize=None)
+def _warn_emulated_bf16() -> None:
+    """Once per process (a ``catch_warnings`` block elsewhere would make
+    Python's own once-per-location filter repeat it every batch)."""
+    warnings.warn(
+        'bf16 on a CPU without AVX512-BF16 or AMX: oneDNN emulates '
+        'bfloat16, which is slower than fp32 here (README, Benchmarks)',
+        EmulatedBF16Warning)
+
+
 def autocast(precision: str, device_type: str):
     """The autocast context of ``precision`` on ``device_type``.
 
@@ -82,10 +93,7 @@ def autocast(precision: str, device_type: str):
     if check_precision(precision) == FP32:
         return contextlib.nullcontext()
     if device_type == 'cpu' and not cpu_has_native_bf16():
-        warnings.warn(
-            'bf16 on a CPU without AVX512-BF16 or AMX: oneDNN emulates '
-            'bfloat16, which is slower than fp32 here (README, Benchmarks)',
-            EmulatedBF16Warning)
+        _warn_emulated_bf16()
     return torch.autocast(device_type=device_type, dtype=torch.bfloat16)
 
 
