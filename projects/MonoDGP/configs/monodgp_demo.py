@@ -127,8 +127,8 @@ test_dataloader = val_dataloader
 val_evaluator = dict(ann_file=data_root + 'kitti_infos_val.pkl')
 test_evaluator = val_evaluator
 
-max_epochs = 16  # official: 250 (18 scored ~3 AP more, but took 17-19
-# minutes on 2 cores)
+max_epochs = 22  # official: 250 (the most that fits 15 minutes on 2 cores;
+# more epochs score more, see the README's Demo)
 train_cfg = dict(max_epochs=max_epochs, val_interval=max_epochs)
 # official: its own AdamW (MonoDGPAdamW) at lr 2e-4; this recipe was tuned
 # with torch's AdamW, whose fused CPU kernel tools/demo.py turns on
