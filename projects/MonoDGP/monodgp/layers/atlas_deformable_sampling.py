@@ -59,20 +59,11 @@ def multi_scale_deformable_attn_atlas(value: Tensor,
                                       value_spatial_shapes: Tensor,
                                       sampling_locations: Tensor,
                                       attention_weights: Tensor) -> Tensor:
-    """Drop-in for mmcv's ``multi_scale_deformable_attn_pytorch``.
-
-    Args:
-        value (Tensor): Has shape (bs, num_keys, num_heads, head_dims).
-        value_spatial_shapes (Tensor): (H, W) of each level, shape
-            (num_levels, 2); ``num_keys`` is the sum of H * W.
-        sampling_locations (Tensor): Normalised (x, y) in [0, 1], shape
-            (bs, num_queries, num_heads, num_levels, num_points, 2).
-        attention_weights (Tensor): Shape
-            (bs, num_queries, num_heads, num_levels, num_points).
-
-    Returns:
-        Tensor: Has shape (bs, num_queries, num_heads * head_dims).
-    """
+    """Drop-in for mmcv's ``multi_scale_deformable_attn_pytorch``: the
+    arguments and result of :func:`multi_scale_deformable_attn_sparse`
+    (value (bs, num_keys, num_heads, head_dims), locations and weights per
+    (query, head, level, point); result (bs, num_queries,
+    num_heads * head_dims))."""
     bs, _, num_heads, head_dims = value.shape
     _, num_queries, _, num_levels, num_points, _ = sampling_locations.shape
     shapes = [(int(h), int(w)) for h, w in value_spatial_shapes.tolist()]

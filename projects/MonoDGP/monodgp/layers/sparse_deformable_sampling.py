@@ -123,14 +123,8 @@ def bordered_coords(locations: Tensor,
 
 def _corners(locations: Tensor,
              size: Tensor) -> Tuple[Tensor, Tensor]:
-    """Lower bilinear neighbour in the padded map and the fraction.
-
-    Args:
-        locations (Tensor): Normalised coordinates, in [0, 1] inside the
-            map, (..., num_heads, num_levels, num_points, 2).
-        size (Tensor): Pixels (W, H) of the unpadded map of each level,
-            (num_heads, num_levels, num_points, 2), contiguous (a full
-            operand keeps the elementwise loops long).
+    """Lower bilinear neighbour in the padded map and the fraction, of
+    the arguments of :func:`bordered_coords`.
 
     Returns:
         tuple: ``(lower, frac)``: the lower neighbour's index in the padded
