@@ -253,6 +253,13 @@ def test_matching_is_identical(step):
     print(f'\nmatching: {len(order)} layers x 11 groups identical')
 
 
+#: largest |diff| / max |g| of a part's gradients: the official side runs
+#: another torch build, whose kernels sum in another order; through the
+#: 50-layer backbone that reaches ~1e-3 on some CPUs (AVX2), while a wrong
+#: mapping or formula gives differences of the gradients' own size
+GRAD_REL_TOL = 2e-3
+
+
 @pytest.mark.slow
 def test_gradients_match_per_part(step):
     official, plugin = step['official_grads'], step['grads']
@@ -269,7 +276,7 @@ def test_gradients_match_per_part(step):
         lines.append(f'{part or "other":16s} {len(keys):4d} tensors  '
                      f'cosine {cosine:.8f}  max |diff| / max |g| {rel:.2e}')
         assert cosine > 1 - 1e-6, lines[-1]
-        assert rel < 1e-3, lines[-1]
+        assert rel < GRAD_REL_TOL, lines[-1]
     print('\ngradients:\n' + '\n'.join(lines))
 
 
