@@ -51,37 +51,66 @@ def padded_layout(shapes) -> Tuple[list, list, list]:
     return heights, widths, [sum(areas[:i]) for i in range(len(areas))]
 
 
-def _padded_value(value: Tensor, shapes) -> Tensor:
-    """``value`` with a zero border around every level's map.
+def _level_views(padded: Tensor, shapes):
+    """Each level's bordered map in ``padded`` and its inner part.
 
     Args:
-        value (Tensor): Has shape (bs, num_keys, num_heads, head_dims).
+        padded (Tensor): (bs, num_padded_keys, num_heads, head_dims).
         shapes (list[tuple[int, int]]): (H, W) of each level.
 
-    Returns:
-        Tensor: Has shape (bs, num_padded_keys, num_heads, head_dims),
-        level by level, each (H + 3) x (W + 3) row-major.
+    Yields:
+        tuple: ``(view, inner_y, inner_x)``: the level's (bs, H + 3, W + 3,
+        num_heads, head_dims) view and the slices of its unpadded map.
     """
-    bs, _, num_heads, head_dims = value.shape
-    heights, widths, starts = padded_layout(shapes)
-    # one copy of value and zeros on the borders only (F.pad + cat would
-    # write every element three times)
-    padded = value.new_empty(bs, starts[-1] + heights[-1] * widths[-1],
-                             num_heads, head_dims)
-    levels = value.split([h * w for h, w in shapes], dim=1)
-    for level, (h, w), ph, pw, start in zip(levels, shapes, heights, widths,
-                                            starts):
+    bs, _, num_heads, head_dims = padded.shape
+    for (h, w), ph, pw, start in zip(shapes, *padded_layout(shapes)):
         view = padded[:, start:start + ph * pw].view(bs, ph, pw, num_heads,
                                                      head_dims)
-        inner_y, inner_x = (slice(PAD_BEFORE, PAD_BEFORE + h),
-                            slice(PAD_BEFORE, PAD_BEFORE + w))
-        view[:, :PAD_BEFORE] = 0
-        view[:, inner_y.stop:] = 0
-        view[:, inner_y, :PAD_BEFORE] = 0
-        view[:, inner_y, inner_x.stop:] = 0
-        view[:, inner_y, inner_x] = level.view(bs, h, w, num_heads,
-                                               head_dims)
-    return padded
+        yield view, slice(PAD_BEFORE, PAD_BEFORE + h), slice(
+            PAD_BEFORE, PAD_BEFORE + w)
+
+
+class _PaddedValue(Function):
+    """``value`` with a zero border around every level's map.
+
+    A function of its own so that autograd sees one op: the in-place
+    writes of the forward, tracked, would each copy the whole padded
+    gradient in the backward; here the backward reads the inner parts
+    once.
+    """
+
+    @staticmethod
+    def forward(ctx, value: Tensor, shapes) -> Tensor:
+        """(bs, num_keys, num_heads, head_dims) to (bs, num_padded_keys,
+        num_heads, head_dims), level by level, each (H + 3) x (W + 3)
+        row-major."""
+        ctx.shapes = shapes
+        bs, _, num_heads, head_dims = value.shape
+        heights, widths, starts = padded_layout(shapes)
+        # one copy of value and zeros on the borders only (F.pad + cat
+        # would write every element three times)
+        padded = value.new_empty(bs, starts[-1] + heights[-1] * widths[-1],
+                                 num_heads, head_dims)
+        levels = value.split([h * w for h, w in shapes], dim=1)
+        for level, (h, w), (view, inner_y, inner_x) in zip(
+                levels, shapes, _level_views(padded, shapes)):
+            view[:, :PAD_BEFORE] = 0
+            view[:, inner_y.stop:] = 0
+            view[:, inner_y, :PAD_BEFORE] = 0
+            view[:, inner_y, inner_x.stop:] = 0
+            view[:, inner_y, inner_x] = level.view(bs, h, w, num_heads,
+                                                   head_dims)
+        return padded
+
+    @staticmethod
+    def backward(ctx, grad_padded: Tensor):
+        bs, _, num_heads, head_dims = grad_padded.shape
+        grads = [
+            view[:, inner_y, inner_x].reshape(bs, -1, num_heads, head_dims)
+            for view, inner_y, inner_x in _level_views(grad_padded,
+                                                       ctx.shapes)
+        ]
+        return torch.cat(grads, 1), None
 
 
 def level_sizes(shapes, points: Tuple[int, int, int], dtype: torch.dtype,
@@ -206,7 +235,7 @@ def multi_scale_deformable_attn_sparse(value: Tensor,
     bs, num_keys, num_heads, head_dims = value.shape
     _, num_queries, _, num_levels, num_points, _ = sampling_locations.shape
     shapes = [(int(h), int(w)) for h, w in value_spatial_shapes.tolist()]
-    padded = _padded_value(value, shapes)
+    padded = _PaddedValue.apply(value, shapes)
     num_cols = bs * padded.shape[1] * num_heads
     per_row = num_levels * num_points * 4
     num_rows = bs * num_queries * num_heads
