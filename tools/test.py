@@ -4,7 +4,13 @@
     python tools/test.py CONFIG CHECKPOINT [--work-dir DIR] [--show-dir DIR]
         [--score-thr T] [--format-only --submission-dir DIR]
         [--fuse-conv-bn] [--trust-checkpoint] [--cfg-options k=v ...]
+        [--backend torch|onnxruntime|openvino|openvino-bf16] [--threads N]
         [--launcher ...] [--debug]
+
+``--backend onnxruntime|openvino|openvino-bf16`` tests the graph of
+``tools/deployment/export_onnx.py`` (CHECKPOINT is the ``.onnx``, CONFIG the
+config it was exported from) with the same pipeline and metric: the
+accuracy of what a deployment runs (``runner_builder.run_exported_graph``).
 
 ``--score-thr T`` keeps the detections whose class probability is at least
 T (the same definition as ``tools/infer.py``). For a model with its own
@@ -27,9 +33,12 @@ from mmengine.config import Config, DictAction  # noqa: E402
 from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
     add_debug_argument, run_tool)
 from projects.MonoDGP.monodgp.apis.runner_builder import (  # noqa: E402
-    build_runner, load_cfg)
+    build_runner, load_cfg, run_exported_graph)
 from projects.MonoDGP.monodgp.apis.tool_configs import (  # noqa: E402
     cfg_for_testing, empty_pictures_note)
+from projects.MonoDGP.monodgp.deployment.runtimes import (  # noqa: E402
+    BACKENDS)
+from projects.MonoDGP.monodgp.errors import InputError  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -62,6 +71,12 @@ def parse_args(argv=None):
         '--trust-checkpoint', action='store_true',
         help='read the checkpoint with the full pickle (runs its code): '
         'only for files you trust')
+    parser.add_argument(
+        '--backend', default='torch', choices=('torch', ) + BACKENDS,
+        help='what runs the network (default: torch; else CHECKPOINT is an '
+        'exported .onnx)')
+    parser.add_argument('--threads', type=int, default=None,
+                        help='threads of the onnxruntime / openvino session')
     parser.add_argument('--cfg-options', nargs='+', action=DictAction)
     parser.add_argument(
         '--launcher', choices=['none', 'pytorch', 'slurm', 'mpi'],
@@ -76,7 +91,12 @@ def parse_args(argv=None):
 
 def build_cfg(args) -> Config:
     """The config with the command-line switches applied."""
-    return cfg_for_testing(load_cfg(args), args.checkpoint, args.score_thr,
+    torch_model = args.backend == 'torch'
+    if not torch_model and args.fuse_conv_bn:
+        raise InputError('--fuse-conv-bn is for --backend torch (ONNX '
+                         'Runtime and OpenVINO fold batch norms themselves)')
+    checkpoint = args.checkpoint if torch_model else None
+    return cfg_for_testing(load_cfg(args), checkpoint, args.score_thr,
                            args.show, args.show_dir, args.wait_time,
                            args.task, args.format_only, args.submission_dir,
                            args.fuse_conv_bn)
@@ -88,6 +108,9 @@ def main(argv=None):
     if not osp.isfile(args.checkpoint):
         raise FileNotFoundError(f'Checkpoint {args.checkpoint} does not exist')
     runner = build_runner(cfg)
+    if args.backend != 'torch':
+        run_exported_graph(runner, args.checkpoint, args.backend,
+                           args.threads)
     metrics = runner.test()
     provenance = getattr(runner, 'checkpoint_provenance', None)
     if provenance:

@@ -104,8 +104,9 @@ def test_backends_and_the_official_ratio(tmp_path):
     """Every backend gets a row; the official code is timed in the same
     run (here a stand-in harness) and each row shows its ratio."""
     backends = ['torch', 'torch-bf16', 'torch-fused'] + [
-        name for name in ('onnxruntime', 'openvino')
-        if importlib.util.find_spec(name) and importlib.util.find_spec('onnx')
+        name for name in ('onnxruntime', 'openvino', 'openvino-int8')
+        if importlib.util.find_spec(name.split('-')[0])
+        and importlib.util.find_spec('onnx')
     ]
     root, harness = fake_official(tmp_path)
     out = tmp_path / 'bench.json'

@@ -17,7 +17,7 @@ Usage::
         [--runs 20] [--warmup 3] [--train-batch 2 8] [--train-runs 3]
         [--no-train] [--no-flops] [--json PATH] [--profile DIR]
         [--backend torch torch-bf16 torch-fused torch-bf16-fused onnxruntime
-         openvino openvino-bf16]
+         openvino openvino-bf16 onnxruntime-int8 openvino-int8]
         [--official [OFFICIAL_DIR]] [--official-harness PATH]
 """
 import argparse

@@ -45,7 +45,10 @@ is already normalised). :func:`benchmark_config` measures, per config:
   --fuse-conv-bn``), ``onnxruntime`` / ``openvino``
   (the model exported to ONNX in float32, one session run plus the numpy
   decoding of ``deployment.decode_detections``), ``openvino-bf16`` (the
-  same graph in OpenVINO's bfloat16). The top-level ``latency_*`` keys are
+  same graph in OpenVINO's bfloat16), ``onnxruntime-int8`` /
+  ``openvino-int8`` (the graph quantized by ``deployment.quantize_onnx``
+  with its defaults, calibrated on the timed input: the time does not
+  depend on the ranges). The top-level ``latency_*`` keys are
   the first backend's.
 
 :func:`official_latency` times the official MonoDGP code with its
@@ -94,7 +97,10 @@ __all__ = [
 #: what runs inference: torch fp32, torch bf16 autocast (each also with the
 #: batch norms folded into the convolutions), exported graphs
 BACKENDS = ('torch', 'torch-bf16', 'torch-fused', 'torch-bf16-fused',
-            'onnxruntime', 'openvino', 'openvino-bf16')
+            'onnxruntime', 'openvino', 'openvino-bf16', 'onnxruntime-int8',
+            'openvino-int8')
+#: Suffix of the backends that run the INT8-quantized graph.
+INT8_SUFFIX = '-int8'
 #: the only input the official harness times (batch 1, KITTI-shaped)
 OFFICIAL_SHAPE = (384, 1280)
 
@@ -256,7 +262,7 @@ def backend_runner(model, backend, settings, cfg, inputs, samples, workdir):
     ``torch-bf16`` switches ``model.inference_precision`` for the block;
     ``*-fused`` run a copy with the batch norms folded; ``onnxruntime`` /
     ``openvino`` export the model into ``workdir`` and time a session run
-    plus the decoding of every image.
+    plus the decoding of every image (``*-int8``: of the quantized graph).
     """
     from ..precision import BF16
     if backend.endswith('-fused'):
@@ -292,14 +298,13 @@ def _no_grad_predict(model, inputs, samples):
 def _runtime_runner(model, backend, settings, cfg, inputs, workdir):
     """Session run + decoding of the exported ``model``."""
     from ..deployment import (DecodeSettings, decode_detections, export_onnx,
-                              open_session)
+                              open_session, quantize_onnx)
     shape = tuple(settings.shape)
     path = export_onnx(
         model,
         osp.join(workdir, f'{backend}.onnx'),
         shape,
         batch=settings.batch)
-    session = open_session(backend, path, settings.threads)
     cam2img = np.repeat(
         camera(shape)[None].astype(np.float32), settings.batch, 0)
     # the input is the original image (identity transform)
@@ -308,6 +313,11 @@ def _runtime_runner(model, backend, settings, cfg, inputs, workdir):
         img=inputs['imgs'].cpu().numpy(),
         cam2img=cam2img,
         original_height=np.full(settings.batch, shape[0], np.float32))
+    if backend.endswith(INT8_SUFFIX):
+        backend = backend[:-len(INT8_SUFFIX)]
+        path = quantize_onnx(path, osp.join(workdir, f'{backend}-int8.onnx'),
+                             [feeds])
+    session = open_session(backend, path, settings.threads)
     decode_settings = DecodeSettings.from_model_cfg(cfg.model)
 
     def run():

@@ -10,13 +10,12 @@ from .inference import (DEFAULT_CLASSES, CalibError, ImageLoadError,
                         build_pipeline_input, cam2img_from_numbers,
                         draw_bev_boxes, draw_image_boxes, infer_and_save,
                         inference_mono_image, init_model, init_runtime_model,
-                        kitti_result_lines,
-                        load_cam2img, read_cam2img_file, read_image,
-                        result_protocol)
+                        kitti_result_lines, load_cam2img, load_config,
+                        read_cam2img_file, read_image, result_protocol)
 
 __all__ = [
     'CalibError', 'cam2img_from_numbers', 'read_cam2img_file', 'load_cam2img',
-    'init_model', 'init_runtime_model', 'build_pipeline_input',
+    'init_model', 'init_runtime_model', 'load_config', 'build_pipeline_input',
     'inference_mono_image',
     'kitti_result_lines', 'result_protocol',
     'draw_image_boxes',

@@ -229,6 +229,15 @@ def _set_scope(cfg: Config) -> None:
         init_default_scope(scope)
 
 
+def load_config(config: Union[str, Config],
+                cfg_options: Optional[dict] = None) -> Config:
+    """A copy of the config with ``cfg_options`` merged, its
+    ``custom_imports`` imported and its ``default_scope`` current."""
+    cfg = _load_config(config, cfg_options)
+    _set_scope(cfg)
+    return cfg
+
+
 def init_model(config: Union[str, Config],
                checkpoint: Optional[str] = None,
                device: str = 'cpu',
@@ -318,8 +327,7 @@ def init_runtime_model(config: Union[str, Config],
         FileNotFoundError: If ``model_file`` is missing.
     """
     from ..deployment import RuntimeDetector
-    cfg = _load_config(config, cfg_options)
-    _set_scope(cfg)
+    cfg = load_config(config, cfg_options)
     return RuntimeDetector(cfg, model_file, backend, score_thr, threads,
                            _class_names(cfg))
 

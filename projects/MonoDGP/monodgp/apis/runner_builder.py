@@ -12,7 +12,11 @@ import torch.distributed as torch_dist
 from mmengine.config import Config
 from mmengine.registry import RUNNERS
 
-__all__ = ['load_cfg', 'build_runner', 'setup_cpu_distributed']
+from ..errors import InputError
+from .inference import init_runtime_model
+
+__all__ = ['load_cfg', 'build_runner', 'setup_cpu_distributed',
+           'run_exported_graph']
 
 
 def load_cfg(args) -> Config:
@@ -73,3 +77,34 @@ def build_runner(cfg: Config):
     if 'runner_type' not in cfg:
         return MonoDGPRunner.from_cfg(cfg)
     return RUNNERS.build(cfg)
+
+
+def run_exported_graph(runner, model_file: str, backend: str,
+                       threads=None) -> None:
+    """Make ``runner`` test an exported graph instead of its torch model.
+
+    ``runner.test()`` then evaluates what a deployment runs (the config's
+    pipeline, dataloader and metric, unchanged) with the graph of
+    ``tools/deployment/export_onnx.py`` in ONNX Runtime or OpenVINO, the
+    model of ``tools/infer.py --backend``. mmengine's test loop calls only
+    ``eval()`` and ``test_step`` of the model, which the graph's
+    ``RuntimeDetector`` has.
+
+    Args:
+        runner (MonoDGPRunner): Built from a config without ``load_from``.
+        model_file (str): The exported ``.onnx``.
+        backend (str): One of ``deployment.BACKENDS``.
+        threads (int, optional): Runtime threads (default: its own).
+
+    Raises:
+        InputError: With a distributed launcher (one process runs a graph).
+        BackendUnavailableError: If the backend's package is missing.
+        FileNotFoundError: If ``model_file`` is missing.
+    """
+    if runner.distributed:
+        raise InputError(f'--backend {backend} tests in one process: run '
+                         'it with --launcher none')
+    runner.model = init_runtime_model(runner.cfg, model_file, backend,
+                                      threads=threads)
+    runner.checkpoint_provenance = f'the exported graph {model_file} in ' \
+        f'{backend}'
