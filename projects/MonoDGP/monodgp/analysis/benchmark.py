@@ -313,11 +313,12 @@ def _runtime_runner(model, backend, settings, cfg, inputs, workdir):
         img=inputs['imgs'].cpu().numpy(),
         cam2img=cam2img,
         original_height=np.full(settings.batch, shape[0], np.float32))
+    runtime = backend
     if backend.endswith(INT8_SUFFIX):
-        backend = backend[:-len(INT8_SUFFIX)]
-        path = quantize_onnx(path, osp.join(workdir, f'{backend}-int8.onnx'),
-                             [feeds])
-    session = open_session(backend, path, settings.threads)
+        runtime = backend[:-len(INT8_SUFFIX)]
+        path = quantize_onnx(
+            path, osp.join(workdir, f'{backend}.quantized.onnx'), [feeds])
+    session = open_session(runtime, path, settings.threads)
     decode_settings = DecodeSettings.from_model_cfg(cfg.model)
 
     def run():
