@@ -7,7 +7,6 @@ decoder layer and over the confident ones (:func:`summarise`)."""
 import os.path as osp
 import tempfile
 
-import numpy as np
 import torch
 
 __all__ = ['ABS_KEYS', 'frame_batch', 'differences', 'backend_differences',
@@ -47,22 +46,17 @@ def differences(model, inputs, samples):
 
 def backend_differences(model, backend, inputs, samples):
     """torch fp32 vs an exported graph in ``backend``, same input."""
-    from ..deployment import export_onnx, open_session, torch_outputs
-    from ..monodgp_head import original_cam2img
+    from ..deployment import (GraphFeeder, export_onnx, open_session,
+                              torch_outputs)
     shape = tuple(inputs['imgs'].shape[-2:])
-    graph_inputs = dict(
-        img=inputs['imgs'],
-        cam2img=torch.tensor(
-            np.array([original_cam2img(s.metainfo) for s in samples]),
-            dtype=torch.float32),
-        original_height=torch.tensor(
-            [model.bbox_head.bbox_coder.original_height(s.metainfo)
-             for s in samples], dtype=torch.float32))
-    ref = torch_outputs(model, graph_inputs, shape)
+    feeds = GraphFeeder(model.cfg, shape).graph_inputs(inputs['imgs'],
+                                                       samples)
+    ref = torch_outputs(model,
+                        {k: torch.from_numpy(v) for k, v in feeds.items()},
+                        shape)
     with tempfile.TemporaryDirectory() as tmp:
         path = export_onnx(model, osp.join(tmp, 'model.onnx'), shape)
-        got = open_session(backend, path).run(
-            {k: v.numpy() for k, v in graph_inputs.items()})
+        got = open_session(backend, path).run(feeds)
     return summarise(model, {k: torch.from_numpy(v) for k, v in ref.items()},
                      {k: torch.from_numpy(v) for k, v in got.items()})
 
