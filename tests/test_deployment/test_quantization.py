@@ -10,7 +10,6 @@ ResNet-18 MonoDGP at 384x128); the calibration images are a tiny rendered
 demo set. Needs the optional packages of ``requirements/deploy.txt``.
 """
 import numpy as np
-import onnx
 import pytest
 
 from deployment_utils import CONFIG, INPUT_SHAPE, OPTIONS, RUNTIMES
@@ -22,6 +21,7 @@ from projects.MonoDGP.monodgp.deployment.quantization import (
     calibration_inputs, quantized_nodes)
 from projects.MonoDGP.monodgp.errors import InputError
 
+onnx = pytest.importorskip('onnx')
 pytest.importorskip('onnxruntime')
 
 NUM_TRAIN = 3
