@@ -90,17 +90,29 @@ def test_int32_and_int64_index_paths_agree(monkeypatch):
 
 @SAMPLERS
 def test_far_outside_and_edge_locations_match_mmcv(sampler):
-    """Corners just inside, on and far beyond every border, exactly."""
-    value, _, weights = _inputs(torch.float64, bs=1, num_queries=9)
+    """Corners just inside, on and far beyond every border, exactly, and
+    the gradients of value and weights (the sparse sampler's backward
+    shifts each corner's product within its level and sample)."""
+    value, _, weights = _inputs(torch.float64, bs=2, num_queries=9)
     coords = torch.tensor([-3.0, -0.2, -1e-9, 0.0, 0.03, 0.5, 0.97, 1.0,
                            1.2, 4.0], dtype=torch.float64)
     gen = torch.Generator().manual_seed(1)
     pick = torch.randint(0, len(coords), (*weights.shape, 2), generator=gen)
     locations = coords[pick]
-    ref = multi_scale_deformable_attn_pytorch(value, SHAPES, locations,
-                                              weights)
-    out = sampler(value, SHAPES, locations, weights)
+
+    def outputs_and_grads(fn):
+        out = fn(value, SHAPES, locations, weights)
+        grad_out = torch.linspace(-1, 1, out.numel(),
+                                  dtype=out.dtype).view_as(out)
+        return out, torch.autograd.grad((out * grad_out).sum(),
+                                        (value, weights))
+
+    ref, ref_grads = outputs_and_grads(multi_scale_deformable_attn_pytorch)
+    out, grads = outputs_and_grads(sampler)
     torch.testing.assert_close(out, ref, rtol=0, atol=1e-12)
+    for name, grad, ref_grad in zip(('value', 'weights'), grads, ref_grads):
+        torch.testing.assert_close(
+            grad, ref_grad, rtol=0, atol=1e-10, msg=f'grad of {name}')
 
 
 @pytest.mark.parametrize('ref_dims', [2, 4, 6])

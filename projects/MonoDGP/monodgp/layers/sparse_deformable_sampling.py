@@ -176,42 +176,101 @@ def _csr(crow: Tensor, cols: Tensor, weights: Tensor, num_cols: int) -> Tensor:
             check_invariants=False)
 
 
-class _RowSparseMatmul(Function):
+def _csr_product(matrix: Tensor, dense: Tensor) -> Tensor:
+    """``matrix @ dense``, written by ``addmm`` with beta=0 into an empty
+    result (``torch.sparse.mm`` zero-fills a result and copies it)."""
+    out = dense.new_empty(matrix.shape[0], dense.shape[1])
+    return torch.addmm(out, matrix, dense, beta=0.0, out=out)
+
+
+def _corner_blocks(shapes, num_heads: int) -> tuple:
+    """Column offsets of the four bilinear corners, level by level.
+
+    Returns:
+        tuple: ``(begin, end, offsets)`` per level: the level's columns in
+        one sample's share of the padded value, ``[begin, end)``, and the
+        column offsets of corners (y, x) = 00, 01, 10, 11 from corner 00.
+    """
+    blocks = []
+    for ph, pw, start in zip(*padded_layout(shapes)):
+        row = pw * num_heads
+        blocks.append((start * num_heads, (start + ph * pw) * num_heads,
+                       (0, num_heads, row, row + num_heads)))
+    return tuple(blocks)
+
+
+def _transposed_product(weights: Tensor, cols: Tensor, grad_out: Tensor,
+                        num_cols: int, bs: int, blocks: tuple) -> Tensor:
+    """``A^T @ grad_out`` for the sampling matrix ``A``.
+
+    Every group of four entries of a row holds the bilinear corners of one
+    sampling point, whose columns lie at fixed per-level offsets from the
+    first corner's. So ``A^T`` is built from the first corners only (a
+    stable sort of a quarter of the entries: torch's COO x dense and
+    CSR.t() x dense products are single-threaded on CPU), one product per
+    corner, each shifted by its corner's offset.
+
+    Args:
+        weights (Tensor): (num_rows * per_row,) values of ``A``.
+        cols (Tensor): (num_rows * per_row,) their columns, corners of a
+            point adjacent in the order 00, 01, 10, 11.
+        grad_out (Tensor): (num_rows, head_dims).
+        num_cols (int): Columns of ``A``, ``bs`` equal shares.
+        bs (int): Batch size.
+        blocks (tuple): Per level, see :func:`_corner_blocks`.
+
+    Returns:
+        Tensor: (num_cols, head_dims).
+    """
+    num_rows, head_dims = grad_out.shape
+    first = cols.view(-1, 4)[:, 0]
+    sorted_first, order = torch.sort(first, stable=True)
+    counts = torch.bincount(sorted_first, minlength=num_cols)
+    crow_t = torch.zeros(num_cols + 1, dtype=cols.dtype, device=cols.device)
+    torch.cumsum(counts, 0, out=crow_t[1:])
+    points_per_row = first.numel() // num_rows
+    rows = (order // points_per_row).to(cols.dtype)
+    # index_select copies a point's four weights as one row
+    corner_weights = torch.index_select(weights.view(-1, 4), 0, order).t()
+    grads = [
+        _csr_product(
+            _csr(crow_t, rows, corner_weights[k].contiguous(), num_rows),
+            grad_out).view(bs, -1, head_dims) for k in range(4)
+    ]
+    grad = grads[0]
+    for k in range(1, 4):
+        for begin, end, offsets in blocks:
+            shift = offsets[k]
+            grad[:, begin + shift:end] += grads[k][:, begin:end - shift]
+    return grad.view(num_cols, head_dims)
+
+
+class _BilinearSparseMatmul(Function):
     """``A @ dense`` for a CSR ``A`` given by (weights, columns, row ptr),
-    differentiable w.r.t. ``weights`` and ``dense``."""
+    differentiable w.r.t. ``weights`` and ``dense``; ``A``'s entries come
+    in groups of four bilinear corners (see :func:`_transposed_product`)."""
 
     @staticmethod
     def forward(ctx, weights: Tensor, cols: Tensor, crow: Tensor,
-                dense: Tensor) -> Tensor:
+                dense: Tensor, bs: int, blocks: tuple) -> Tensor:
         ctx.save_for_backward(weights, cols, crow, dense)
-        matrix = _csr(crow, cols, weights, dense.shape[0])
-        # beta=0 into an empty result: no zero fill and copy of the output
-        out = dense.new_empty(matrix.shape[0], dense.shape[1])
-        return torch.addmm(out, matrix, dense, beta=0.0, out=out)
+        ctx.bs, ctx.blocks = bs, blocks
+        return _csr_product(_csr(crow, cols, weights, dense.shape[0]), dense)
 
     @staticmethod
     def backward(ctx, grad_out: Tensor):
         weights, cols, crow, dense = ctx.saved_tensors
         grad_out = grad_out.contiguous()
-        num_rows = crow.numel() - 1
         grad_weights = grad_dense = None
         if ctx.needs_input_grad[0]:
             matrix = _csr(crow, cols, weights, dense.shape[0])
             grad_weights = torch.sparse.sampled_addmm(
                 matrix, grad_out, dense.t(), beta=0.0).values()
         if ctx.needs_input_grad[3]:
-            # A^T in CSR form: a stable sort by column (torch's COO x dense
-            # and CSR.t() x dense products are single-threaded on CPU)
-            sorted_cols, order = torch.sort(cols, stable=True)
-            counts = torch.bincount(sorted_cols, minlength=dense.shape[0])
-            crow_t = torch.zeros(
-                dense.shape[0] + 1, dtype=cols.dtype, device=cols.device)
-            torch.cumsum(counts, 0, out=crow_t[1:])
-            per_row = weights.numel() // num_rows
-            transposed = _csr(crow_t, (order // per_row).to(cols.dtype),
-                              weights[order], num_rows)
-            grad_dense = torch.sparse.mm(transposed, grad_out)
-        return grad_weights, None, None, grad_dense
+            grad_dense = _transposed_product(weights, cols, grad_out,
+                                             dense.shape[0], ctx.bs,
+                                             ctx.blocks)
+        return grad_weights, None, None, grad_dense, None, None
 
 
 def multi_scale_deformable_attn_sparse(value: Tensor,
@@ -263,11 +322,10 @@ def multi_scale_deformable_attn_sparse(value: Tensor,
     col00 = torch.addcmul(base, y0, row_stride).add_(
         x0, alpha=num_heads).to(int_dtype)
     # the four corners (y, x) = 00, 01, 10, 11 of each sampling point
-    row_stride = row_stride.to(int_dtype)
-    corner_offsets = torch.stack([
-        torch.zeros_like(row_stride), row_stride * 0 + num_heads,
-        row_stride, row_stride + num_heads
-    ], -1)  # (num_heads, num_levels, num_points, 4)
+    blocks = _corner_blocks(shapes, num_heads)
+    corner_offsets = torch.tensor(
+        [offsets for _, _, offsets in blocks], dtype=int_dtype,
+        device=device).view(1, num_levels, 1, 4).expand(*points, 4)
     cols = (col00.unsqueeze(-1) + corner_offsets).reshape(-1)
     weight_y1 = attention_weights * fy.to(attention_weights.dtype)
     weight_y0 = attention_weights - weight_y1
@@ -278,6 +336,6 @@ def multi_scale_deformable_attn_sparse(value: Tensor,
     ], -1).reshape(-1).to(value.dtype)
     crow = torch.arange(
         0, num_rows * per_row + 1, per_row, dtype=int_dtype, device=device)
-    output = _RowSparseMatmul.apply(weights, cols, crow,
-                                    padded.reshape(num_cols, head_dims))
+    output = _BilinearSparseMatmul.apply(
+        weights, cols, crow, padded.reshape(num_cols, head_dims), bs, blocks)
     return output.view(bs, num_queries, num_heads * head_dims)
