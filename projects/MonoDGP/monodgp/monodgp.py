@@ -35,7 +35,8 @@ from torch import Tensor, nn
 from torch.nn.init import normal_
 
 from .layers import (DepthGuidedDecoder3D, VisualDecoder2D, VisualEncoder,
-                     attention_outputs_only, group_self_attn_mask)
+                     attention_outputs_only, group_self_attn_mask,
+                     use_cpu_dropout)
 from .monodgp_head import original_cam2img
 from .precision import FP32, autocast, check_precision, float32, to_float32
 
@@ -76,6 +77,9 @@ class MonoDGP(Base3DDetector):
             ``precision.py``).
         train_precision (str): The same switch for training (the losses
             are computed in float32 either way); ``'fp32'`` by default.
+        cpu_dropout (str): How dropout draws its masks on CPU:
+            ``'pcg64'`` (default; numpy's PCG64, see ``cpu_dropout.py``)
+            or ``'torch'`` (torch's ``bernoulli_``, as the official code).
         train_cfg, test_cfg, data_preprocessor, init_cfg: As mmdet.
     """
 
@@ -95,6 +99,7 @@ class MonoDGP(Base3DDetector):
                  group_attn_isolated: bool = False,
                  inference_precision: str = FP32,
                  train_precision: str = FP32,
+                 cpu_dropout: str = 'pcg64',
                  train_cfg: Optional[dict] = None,
                  test_cfg: Optional[dict] = None,
                  data_preprocessor: Optional[dict] = None,
@@ -133,6 +138,7 @@ class MonoDGP(Base3DDetector):
         # nothing reads the attention maps of the depth encoder's and the
         # decoders' multi-head attention: torch's fused kernel instead
         attention_outputs_only(self)
+        use_cpu_dropout(self, cpu_dropout)
         self._init_layers()
 
     def backbone_channels(self) -> List[int]:

@@ -2,6 +2,8 @@
 from .box_aware_deformable_attention import (
     CPU_SAMPLERS, MonoDGPBoxAwareDeformableAttention, box6d_to_sampling_box,
     use_cpu_sampler)
+from .cpu_dropout import (CPU_DROPOUTS, PCG64Dropout, keep_mask,
+                          use_cpu_dropout)
 from .atlas_deformable_sampling import multi_scale_deformable_attn_atlas
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 from .monodgp_layers import (AttentionOutputOnly, DepthGuidedDecoder3D,
@@ -18,6 +20,6 @@ __all__ = [
     'VisualEncoder', 'VisualEncoderLayer', 'group_self_attn_mask',
     'refine_reference', 'scale_by_valid_ratios',
     'multi_scale_deformable_attn_sparse', 'multi_scale_deformable_attn_atlas',
-    'AttentionOutputOnly',
-    'attention_outputs_only'
+    'AttentionOutputOnly', 'attention_outputs_only', 'CPU_DROPOUTS',
+    'PCG64Dropout', 'keep_mask', 'use_cpu_dropout'
 ]

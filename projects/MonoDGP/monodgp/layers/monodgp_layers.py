@@ -10,6 +10,7 @@ samples around it with :class:`MonoDGPBoxAwareDeformableAttention`.
 from typing import List, Optional, Tuple
 
 import torch
+import torch.nn.functional as F
 from mmcv.cnn import build_norm_layer
 from mmcv.cnn.bricks.transformer import FFN, MultiheadAttention
 from mmdet.models.layers import (DeformableDetrTransformerDecoder,
@@ -22,6 +23,7 @@ from torch import Tensor, nn
 
 from ..precision import float32
 from .box_aware_deformable_attention import MonoDGPBoxAwareDeformableAttention
+from .cpu_dropout import dropout
 
 __all__ = [
     'VisualEncoderLayer', 'VisualEncoder', 'VisualDecoderLayer2D',
@@ -65,11 +67,91 @@ class AttentionOutputOnly(nn.MultiheadAttention):
     map (8 x 1920 x 1920 in the depth encoder); without them torch runs
     its fused scaled-dot-product kernel. Same parameters, same output up
     to float rounding.
-    """
 
-    def forward(self, *args, **kwargs):
-        kwargs['need_weights'] = False
-        return super().forward(*args, **kwargs)
+    In training on CPU with attention dropout and ``cpu_dropout='pcg64'``
+    (set by :func:`~.cpu_dropout.use_cpu_dropout`), the attention runs as
+    explicit matrix products, so that its probabilities are dropped with a
+    PCG64 mask (torch's kernel draws its own by ``bernoulli_``).
+    """
+    cpu_dropout = 'torch'
+
+    def forward(self,
+                query: Tensor,
+                key: Tensor,
+                value: Tensor,
+                key_padding_mask: Optional[Tensor] = None,
+                need_weights: bool = False,
+                attn_mask: Optional[Tensor] = None,
+                average_attn_weights: bool = True,
+                is_causal: bool = False) -> Tuple[Tensor, None]:
+        if (self.training and self.dropout > 0
+                and self.cpu_dropout == 'pcg64'
+                and query.device.type == 'cpu' and self._qkv_same_embed_dim
+                and self.bias_k is None and not self.add_zero_attn
+                and not is_causal):
+            return self._explicit_attention(query, key, value,
+                                            key_padding_mask, attn_mask), None
+        return super().forward(
+            query,
+            key,
+            value,
+            key_padding_mask=key_padding_mask,
+            need_weights=False,
+            attn_mask=attn_mask,
+            average_attn_weights=average_attn_weights,
+            is_causal=is_causal)
+
+    def _explicit_attention(self, query: Tensor, key: Tensor, value: Tensor,
+                            key_padding_mask: Optional[Tensor],
+                            attn_mask: Optional[Tensor]) -> Tensor:
+        """Attention with PCG64 dropout of its probabilities.
+
+        Args:
+            query (Tensor): (num_queries, bs, embed_dims), batch first if
+                ``self.batch_first``; key and value likewise with
+                num_keys.
+            key_padding_mask (Tensor, optional): (bs, num_keys), True or
+                -inf where a key is ignored.
+            attn_mask (Tensor, optional): (num_queries, num_keys) or
+                (bs * num_heads, num_queries, num_keys), True or -inf where
+                attention is not allowed.
+
+        Returns:
+            Tensor: Shaped as ``query``.
+        """
+        if self.batch_first:
+            query, key, value = (x.transpose(0, 1)
+                                 for x in (query, key, value))
+        num_queries, bs, embed_dims = query.shape
+        num_keys = key.shape[0]
+        heads = self.num_heads
+        biases = (self.in_proj_bias.chunk(3) if self.in_proj_bias is not None
+                  else (None, None, None))
+
+        def split_heads(x, weight, bias):
+            # (len, bs, embed_dims) -> (bs, heads, len, head_dims)
+            x = F.linear(x, weight, bias).view(x.shape[0], bs, heads, -1)
+            return x.permute(1, 2, 0, 3)
+
+        q, k, v = (
+            split_heads(x, w, b) for x, w, b in zip((
+                query, key, value), self.in_proj_weight.chunk(3), biases))
+        logits = torch.matmul(q * self.head_dim**-0.5, k.transpose(-1, -2))
+        masks = []
+        if attn_mask is not None:
+            masks.append(attn_mask if attn_mask.dim() == 2 else
+                         attn_mask.view(bs, heads, num_queries, num_keys))
+        if key_padding_mask is not None:
+            masks.append(key_padding_mask.view(bs, 1, 1, num_keys))
+        for mask in masks:
+            logits = (logits.masked_fill(mask, float('-inf'))
+                      if mask.dtype == torch.bool else logits + mask)
+        attn = dropout(logits.softmax(-1), self.dropout, True,
+                       self.cpu_dropout)
+        out = torch.matmul(attn, v).permute(2, 0, 1, 3).reshape(
+            num_queries, bs, embed_dims)
+        out = self.out_proj(out)
+        return out.transpose(0, 1) if self.batch_first else out
 
 
 def attention_outputs_only(module: nn.Module) -> nn.Module:
