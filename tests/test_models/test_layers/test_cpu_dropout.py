@@ -15,7 +15,7 @@ from projects.MonoDGP.monodgp.layers import (AttentionOutputOnly,
                                              use_cpu_dropout)
 from projects.MonoDGP.monodgp.layers import cpu_dropout
 
-from model_utils import small_model
+from model_utils import make_batch, small_model
 
 
 def test_keep_mask_rate_scale_and_seed():
@@ -137,7 +137,7 @@ def test_switch_swaps_dropout_layers_and_attention():
         use_cpu_dropout(layers, 'mt19937')
 
 
-def test_model_uses_pcg64_masks_by_default():
+def test_model_uses_pcg64_masks_by_default(monkeypatch):
     model = small_model()
     drops = [m for m in model.modules() if isinstance(m, nn.Dropout)]
     attentions = [
@@ -147,3 +147,18 @@ def test_model_uses_pcg64_masks_by_default():
     assert attentions and all(
         type(m) is AttentionOutputOnly and m.cpu_dropout == 'pcg64'
         for m in attentions)
+    shapes = []
+    monkeypatch.setattr(
+        cpu_dropout, 'keep_mask', lambda shape, p: shapes.append(shape) or
+        keep_mask(shape, p))
+    inputs, samples = make_batch((2, 1), (64, 128))
+    losses = model.loss(inputs, samples)
+    sum(losses.values()).backward()
+    # attention probabilities (bs, heads, queries, keys) of the depth
+    # encoder (4 x 8 keys), the decoders' self-attention (550 queries of
+    # 11 groups) and the depth cross-attention
+    assert {(2, 8, 32, 32), (2, 8, 550, 550),
+            (2, 8, 550, 32)} <= set(map(tuple, shapes))
+    assert all(
+        torch.isfinite(p.grad).all() for p in model.parameters()
+        if p.grad is not None)
