@@ -9,6 +9,7 @@ untouched, the inference switch leaves training alone, and a bf16 training
 step gives float32 losses near fp32's and finite gradients.
 """
 import contextlib
+import os
 import warnings
 
 import pytest
@@ -181,6 +182,20 @@ def test_bf16_training_step(model):
     assert bf16_grads.keys() == fp32_grads.keys()
     assert all(torch.isfinite(g).all() for g in bf16_grads.values())
     assert all(g.dtype == torch.float32 for g in bf16_grads.values())
+
+
+@pytest.mark.skipif(not os.path.exists('/proc/cpuinfo'),
+                    reason='the CPU flags are read from /proc/cpuinfo')
+def test_native_bf16_means_the_cpu_flags():
+    """AVX-512 alone is not bfloat16 (oneDNN's own check says it is)."""
+    with open('/proc/cpuinfo') as f:
+        flags = {
+            flag
+            for line in f if line.startswith('flags')
+            for flag in line.split(':', 1)[1].split()
+        }
+    assert precision.cpu_has_native_bf16() == bool(
+        {'avx512_bf16', 'amx_bf16'} & flags)
 
 
 @pytest.mark.parametrize('native', [True, False])
