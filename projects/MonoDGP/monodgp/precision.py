@@ -67,14 +67,9 @@ def cpu_has_native_bf16() -> bool:
     without them oneDNN emulates bfloat16, slower than float32. oneDNN's
     own ``_is_mkldnn_bf16_supported`` says yes on any AVX-512 CPU, so
     torch's CPU feature checks decide."""
-    checks = [
-        getattr(torch.cpu, name, None)
-        for name in ('_is_avx512_bf16_supported', '_is_amx_tile_supported')
-    ]
-    if all(check is None for check in checks):
-        check = getattr(torch.ops.mkldnn, '_is_mkldnn_bf16_supported', None)
-        return bool(check()) if check is not None else False
-    return any(bool(check()) for check in checks if check is not None)
+    return any(
+        bool(getattr(torch.cpu, name, lambda: False)())
+        for name in ('_is_avx512_bf16_supported', '_is_amx_tile_supported'))
 
 
 @functools.lru_cache(maxsize=None)

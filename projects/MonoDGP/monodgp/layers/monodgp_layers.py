@@ -146,8 +146,7 @@ class AttentionOutputOnly(nn.MultiheadAttention):
         for mask in masks:
             logits = (logits.masked_fill(mask, float('-inf'))
                       if mask.dtype == torch.bool else logits + mask)
-        attn = dropout(logits.softmax(-1), self.dropout, True,
-                       self.cpu_dropout)
+        attn = dropout(logits.softmax(-1), self.dropout, True)
         out = torch.matmul(attn, v).permute(2, 0, 1, 3).reshape(
             num_queries, bs, embed_dims)
         out = self.out_proj(out)
