@@ -117,7 +117,11 @@ def test_far_outside_and_edge_locations_match_mmcv(sampler):
 
 @pytest.mark.parametrize('ref_dims', [2, 4, 6])
 @pytest.mark.parametrize('batch_first', [True, False])
-def test_attention_module_same_with_either_sampler(ref_dims, batch_first):
+@pytest.mark.parametrize('padded', [False, True], ids=['', 'padded'])
+def test_attention_module_same_with_either_sampler(ref_dims, batch_first,
+                                                   padded):
+    """The samplers in the module (the atlas projects the value
+    channel-first itself), with and without a key padding mask."""
     torch.manual_seed(0)
     attn = MonoDGPBoxAwareDeformableAttention(
         embed_dims=16, num_heads=2, num_levels=3, num_points=2,
@@ -134,6 +138,10 @@ def test_attention_module_same_with_either_sampler(ref_dims, batch_first):
         query=query, value=value, reference_points=reference,
         spatial_shapes=SHAPES,
         level_start_index=torch.tensor([0, 60, 75]))
+    if padded:  # the last columns of the first level, in one sample
+        mask = torch.zeros(2, num_keys, dtype=torch.bool)
+        mask[1, :60].view(6, 10)[:, 7:] = True
+        kwargs['key_padding_mask'] = mask
     out_sparse = attn(**kwargs)
     attn.cpu_sampler = 'atlas'
     out_atlas = attn(**kwargs)
@@ -142,6 +150,10 @@ def test_attention_module_same_with_either_sampler(ref_dims, batch_first):
     assert out_sparse.shape == out_atlas.shape == query.shape
     torch.testing.assert_close(out_sparse, out_grid, rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(out_atlas, out_grid, rtol=1e-5, atol=1e-5)
+    if padded:  # the mask changes the result
+        del kwargs['key_padding_mask']
+        assert not torch.allclose(out_grid, attn(**kwargs), atol=1e-3)
+        kwargs['key_padding_mask'] = mask
     if ref_dims in (2, 4):  # mmcv's own module on mmcv's references
         mmcv_attn = MultiScaleDeformableAttention(
             embed_dims=16, num_heads=2, num_levels=3, num_points=2,

@@ -17,7 +17,9 @@ from mmdet3d.registry import MODELS
 from torch import Tensor, nn
 
 from ..precision import float32
-from .atlas_deformable_sampling import multi_scale_deformable_attn_atlas
+from .atlas_deformable_sampling import (
+    multi_scale_deformable_attn_atlas,
+    multi_scale_deformable_attn_atlas_channels_first)
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 
 __all__ = [
@@ -30,6 +32,11 @@ CPU_SAMPLERS = {
     'sparse': multi_scale_deformable_attn_sparse,
     'grid_sample': multi_scale_deformable_attn_pytorch,  # mmcv's fallback
     'atlas': multi_scale_deformable_attn_atlas,  # one grid_sample: export
+}
+#: CPU samplers whose maps are channel-first, (bs, embed_dims, num_keys):
+#: the attention projects the value straight into that layout.
+CHANNELS_FIRST_SAMPLERS = {
+    'atlas': multi_scale_deformable_attn_atlas_channels_first,
 }
 
 
@@ -153,8 +160,10 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
             # points, 2): long elementwise loops, no integer promotion
             normalizer = spatial_shapes.flip(-1).to(offsets.dtype)[
                 None, :, None].expand(offsets.shape[2:]).contiguous()
-            return reference_points[:, :, None, :, None, :] + \
-                offsets / normalizer
+            # expanded: a same-shape add in an exported graph (ONNX
+            # Runtime's broadcast of a trailing (x, y) pair is slow)
+            return reference_points[:, :, None, :, None, :].expand_as(
+                offsets) + offsets / normalizer
         if reference_points.shape[-1] == 4:
             return reference_points[:, :, None, :, None, :2] \
                 + offsets / self.num_points \
@@ -168,7 +177,9 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
         """Bilinear sampling weighted by the attention weights.
 
         Args:
-            value (Tensor): Has shape (bs, num_keys, num_heads, head_dims).
+            value (Tensor): From :meth:`project_value`: (bs, num_keys,
+                num_heads, head_dims), or (bs, embed_dims, num_keys) for a
+                channel-first sampler.
             spatial_shapes (Tensor): (H, W) per level, (num_levels, 2).
             level_start_index (Tensor): First key of each level.
             locations (Tensor): From :meth:`sampling_locations`.
@@ -182,8 +193,47 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
             return MultiScaleDeformableAttnFunction.apply(
                 value, spatial_shapes, level_start_index, locations, weights,
                 self.im2col_step)
+        if self._channels_first(value):
+            return CHANNELS_FIRST_SAMPLERS[self.cpu_sampler](
+                value, self.num_heads, spatial_shapes, locations, weights)
         return CPU_SAMPLERS[self.cpu_sampler](value, spatial_shapes,
                                               locations, weights)
+
+    def _channels_first(self, value: Tensor) -> bool:
+        """Whether the sampler takes the value as (bs, embed_dims,
+        num_keys)."""
+        return not value.is_cuda and \
+            self.cpu_sampler in CHANNELS_FIRST_SAMPLERS
+
+    def project_value(self, value: Tensor,
+                      key_padding_mask: Tensor = None) -> Tensor:
+        """The projected value, in the layout of the sampler.
+
+        Args:
+            value (Tensor): Has shape (bs, num_keys, embed_dims).
+            key_padding_mask (Tensor, optional): (bs, num_keys), True at
+                padding (its values become zero).
+
+        Returns:
+            Tensor: (bs, num_keys, num_heads, head_dims), or (bs,
+            embed_dims, num_keys) for a channel-first sampler (the
+            projection as ``weight @ value^T``, so no copy transposes its
+            output).
+        """
+        bs, num_keys, _ = value.shape
+        if self._channels_first(value):
+            value = torch.matmul(self.value_proj.weight,
+                                 value.transpose(1, 2))
+            value = value + self.value_proj.bias[:, None]
+            if key_padding_mask is not None:
+                # a product, not a Where, in an exported graph (the faster
+                # op in ONNX Runtime); the projected values are finite
+                value = value * (~key_padding_mask[:, None]).to(value.dtype)
+            return value
+        value = self.value_proj(value)
+        if key_padding_mask is not None:  # in place: value_proj's output
+            value.masked_fill_(key_padding_mask[..., None], 0.0)
+        return value.view(bs, num_keys, self.num_heads, -1)
 
     def forward(self,
                 query: Tensor,
@@ -209,10 +259,7 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
         num_keys = value.shape[1]
         assert int((spatial_shapes[:, 0] * spatial_shapes[:, 1]).sum()) \
             == num_keys, 'spatial_shapes do not add up to the value length'
-        value = self.value_proj(value)
-        if key_padding_mask is not None:  # in place: value_proj's output
-            value.masked_fill_(key_padding_mask[..., None], 0.0)
-        value = value.view(bs, num_keys, self.num_heads, -1)
+        value = self.project_value(value, key_padding_mask)
         logits = self.attention_weights(query).view(
             bs, num_queries, self.num_heads,
             self.num_levels * self.num_points)
