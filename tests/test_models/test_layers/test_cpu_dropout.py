@@ -105,6 +105,31 @@ def test_explicit_attention_matches_torch(monkeypatch, batch_first,
         torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-4)
 
 
+def test_explicit_attention_scales_the_kept_probabilities(monkeypatch):
+    """A given mask and scale: torch's per-head probabilities, masked and
+    scaled, times torch's value projection."""
+    ref, ours = _attention_pair(False)
+    bs, heads, num_queries, num_keys = 2, 4, 6, 5
+    keep = torch.rand(bs, heads, num_queries, num_keys,
+                      generator=torch.Generator().manual_seed(5)) > 0.3
+    monkeypatch.setattr(cpu_dropout, 'keep_mask',
+                        lambda shape, p: (keep.view(shape), 1.7))
+    query = torch.randn(num_queries, bs, 16)
+    key = torch.randn(num_keys, bs, 16)
+    out = ours(query, key, key + 1)[0]
+    with torch.no_grad():
+        _, probs = ref.eval()(query, key, key + 1, need_weights=True,
+                              average_attn_weights=False)
+        weight, bias = (x.chunk(3)[2]
+                        for x in (ref.in_proj_weight, ref.in_proj_bias))
+        v = F.linear(key + 1, weight, bias).view(num_keys, bs, heads,
+                                                 -1).permute(1, 2, 0, 3)
+        per_head = torch.matmul(probs * keep * 1.7, v)
+        expected = ref.out_proj(per_head.permute(2, 0, 1, 3).reshape(
+            num_queries, bs, 16))
+    torch.testing.assert_close(out, expected, rtol=1e-5, atol=1e-5)
+
+
 def test_explicit_attention_drops_probabilities():
     _, ours = _attention_pair(False)
     query = torch.randn(40, 2, 16)

@@ -18,7 +18,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 __all__ = [
-    'CPU_DROPOUTS', 'PCG64Dropout', 'dropout', 'keep_mask', 'use_cpu_dropout'
+    'CPU_DROPOUTS', 'PCG64Dropout', 'dropout', 'drop', 'keep_mask',
+    'use_cpu_dropout'
 ]
 
 #: ``cpu_dropout`` names: masks by numpy's PCG64 or by torch's bernoulli_.
@@ -56,8 +57,21 @@ def dropout(x: Tensor, p: float, training: bool,
     if (masks == 'torch' or not training or not 0 < p < 1
             or x.device.type != 'cpu'):
         return F.dropout(x, p, training)
+    dropped, scale = drop(x, p)
+    return dropped.mul_(scale)
+
+
+def drop(x: Tensor, p: float) -> tuple:
+    """``x`` with the elements that a :func:`keep_mask` drops set to zero,
+    not yet scaled.
+
+    Returns:
+        tuple: ``(dropped, scale)``: the caller multiplies ``dropped``, or
+        a linear function of it (e.g. a product with attention
+        probabilities), by ``scale``.
+    """
     mask, scale = keep_mask(x.shape, p)
-    return torch.where(mask, x, 0).mul_(scale)
+    return torch.where(mask, x, 0), scale
 
 
 class PCG64Dropout(nn.Dropout):

@@ -23,7 +23,7 @@ from torch import Tensor, nn
 
 from ..precision import float32
 from .box_aware_deformable_attention import MonoDGPBoxAwareDeformableAttention
-from .cpu_dropout import dropout
+from .cpu_dropout import drop
 
 __all__ = [
     'VisualEncoderLayer', 'VisualEncoder', 'VisualDecoderLayer2D',
@@ -143,11 +143,19 @@ class AttentionOutputOnly(nn.MultiheadAttention):
                          attn_mask.view(bs, heads, num_queries, num_keys))
         if key_padding_mask is not None:
             masks.append(key_padding_mask.view(bs, 1, 1, num_keys))
+        # in place on the product's output (its backward does not read
+        # it); a mask with nothing to mask is skipped
         for mask in masks:
-            logits = (logits.masked_fill(mask, float('-inf'))
-                      if mask.dtype == torch.bool else logits + mask)
-        attn = dropout(logits.softmax(-1), self.dropout, True)
-        out = torch.matmul(attn, v).permute(2, 0, 1, 3).reshape(
+            if not mask.any():
+                continue
+            if mask.dtype == torch.bool:
+                logits.masked_fill_(mask, float('-inf'))
+            else:
+                logits.add_(mask)
+        # the dropout's scale goes on the product with the values, a
+        # tensor head_dims / num_keys the size of the probabilities
+        attn, scale = drop(logits.softmax(-1), self.dropout)
+        out = torch.matmul(attn, v).mul_(scale).permute(2, 0, 1, 3).reshape(
             num_queries, bs, embed_dims)
         out = self.out_proj(out)
         return out.transpose(0, 1) if self.batch_first else out
