@@ -31,3 +31,12 @@ def test_runtime_backend_needs_a_monodgp_config():
         backend=('torch-bf16', ))
     with pytest.raises(ValueError, match='MonoDGP'):
         benchmark.benchmark_config(PEERS[0], settings)
+
+
+def test_environment_records_glibc_malloc_settings(monkeypatch):
+    settings = benchmark.BenchmarkSettings()
+    monkeypatch.delenv('GLIBC_TUNABLES', raising=False)
+    assert 'glibc_tunables' not in benchmark.environment(settings)
+    monkeypatch.setenv('GLIBC_TUNABLES', 'glibc.malloc.mmap_max=0')
+    assert benchmark.environment(settings)['glibc_tunables'] == \
+        'glibc.malloc.mmap_max=0'

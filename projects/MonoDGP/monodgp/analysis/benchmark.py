@@ -713,4 +713,6 @@ def environment(settings):
         cfg_options=list(settings.cfg_options))
     if settings.device == 'cuda':
         env['gpu'] = torch.cuda.get_device_name()
+    if os.environ.get('GLIBC_TUNABLES'):  # glibc's malloc settings
+        env['glibc_tunables'] = os.environ['GLIBC_TUNABLES']
     return env
