@@ -10,7 +10,6 @@ import os.path as osp
 import re
 import shutil
 import socket
-import subprocess
 import sys
 
 import numpy as np
@@ -22,6 +21,7 @@ from mmengine.registry import DefaultScope, init_default_scope
 from mmengine.structures import InstanceData
 
 import projects.MonoDGP.monodgp  # noqa: F401
+from script_runs import run_script
 
 #: KITTI P2 of the 1242x375 camera.
 P2 = [[721.5377, 0.0, 609.5593, 44.85728], [0.0, 721.5377, 172.854, 0.2163791],
@@ -56,15 +56,17 @@ NO_AUGMENTATION = dict(
 
 def run_tool_script(path, *args, timeout=None, **kwargs):
     """Run ``tools/<path>`` (e.g. ``'misc/gpu_check.py'``) with this
-    Python from the repository root, as its command line does.
+    Python from the repository root, as its command line does (through
+    :func:`script_runs.run_script`).
 
     Returns:
         subprocess.CompletedProcess: With ``returncode`` and the text of
         ``stdout`` / ``stderr``.
     """
-    return subprocess.run(
-        [sys.executable, osp.join(REPO, 'tools', path), *map(str, args)],
-        cwd=REPO, capture_output=True, text=True, timeout=timeout, **kwargs)
+    if timeout is not None:
+        kwargs['timeout'] = timeout
+    return run_script(osp.join(REPO, 'tools', path), *args, cwd=REPO,
+                      **kwargs)
 
 
 def free_port() -> int:

@@ -23,8 +23,6 @@ import os.path as osp
 import pickle
 import re
 import shutil
-import subprocess
-import sys
 import warnings
 
 import numpy as np
@@ -32,6 +30,7 @@ import pytest
 from PIL import Image
 
 from model_utils import KITTI_000007, REPO, stderr_lines
+from script_runs import run_script
 from projects.MonoDGP.monodgp.converters import kitti_mono
 from projects.MonoDGP.monodgp.converters.kitti_mono import (
     KittiFormatError, compute_difficulty, create_kitti_mono_infos)
@@ -383,9 +382,8 @@ def test_kitti_metric_reads_instances(tmp_path):
 
 def _create_data(cwd, *args):
     """``tools/create_data.py ARGS`` run from ``cwd``."""
-    return subprocess.run(
-        [sys.executable, osp.join(REPO, 'tools', 'create_data.py'),
-         *map(str, args)], cwd=cwd, capture_output=True, text=True)
+    return run_script(osp.join(REPO, 'tools', 'create_data.py'), *args,
+                      cwd=cwd)
 
 
 def test_cli_from_other_cwd(tmp_path):

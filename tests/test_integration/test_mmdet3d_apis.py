@@ -13,7 +13,6 @@ configs, on a real KITTI frame (training 000007, as mmdet3d's tests ship it).
 """
 import json
 import os.path as osp
-import subprocess
 import sys
 from pathlib import Path
 
@@ -29,6 +28,7 @@ from mmengine.config import Config
 from mmengine.registry import init_default_scope
 
 from model_utils import REPO, converted_kitti_000007
+from script_runs import run_script
 from projects.MonoDGP.monodgp.apis import inference as plugin_inference
 
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_demo.py')
@@ -125,11 +125,9 @@ def _browse_options(frame):
 def test_browse_dataset_draws_boxes_on_the_objects(frame, tmp_path, aug):
     options = [f'{k}={v}' for k, v in _browse_options(frame).items()]
     out = tmp_path / 'browse'
-    run = subprocess.run(
-        [sys.executable, BROWSE, CONFIG, '--task', 'mono_det', '--not-show',
-         '--output-dir', str(out), '--cfg-options', *options] +
-        (['--aug'] if aug else []),
-        cwd=REPO, capture_output=True, text=True)
+    run = run_script(BROWSE, CONFIG, '--task', 'mono_det', '--not-show',
+                     '--output-dir', out, '--cfg-options', *options,
+                     *(['--aug'] if aug else []), cwd=REPO)
     assert run.returncode == 0, run.stderr[-2000:]
     assert (out / '0.jpg').is_file()
     np.random.seed(0)

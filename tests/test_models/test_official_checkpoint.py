@@ -22,6 +22,7 @@ from mmengine.runner.checkpoint import load_checkpoint
 
 from projects.MonoDGP.monodgp import official_checkpoint as oc
 from model_utils import DATA, REPO, model_cfg, set_scope, stderr_lines
+from script_runs import run_script
 
 SPEC_TSV = osp.join(DATA, 'official_state_dict.tsv')
 TOOL = osp.join(REPO, 'tools', 'model_converters',
@@ -404,10 +405,7 @@ def test_cli_writes_a_strictly_loadable_checkpoint(tmp_path, model, official,
             # evaluation (allow-listed by the weights-only loader)
             best_result=np.float64(22.5),
             best_epoch=195), src)
-    subprocess.run([sys.executable, TOOL,
-                    str(src), str(dst)],
-                   cwd=str(tmp_path),
-                   check=True)
+    run_script(TOOL, src, dst, cwd=tmp_path, check=True)
     load_checkpoint(model, str(dst), map_location='cpu', strict=True)
     for key, value in model.state_dict().items():
         assert torch.equal(value, converted[key]), key
@@ -424,9 +422,7 @@ def test_cli_writes_a_strictly_loadable_checkpoint(tmp_path, model, official,
 def test_cli_reports_errors(tmp_path):
     src = tmp_path / 'bad.pth'
     torch.save({'model_state': {'foo.bar': torch.zeros(1)}}, src)
-    proc = subprocess.run(
-        [sys.executable, TOOL, str(src), str(tmp_path / 'out.pth')],
-        capture_output=True, text=True)
+    proc = run_script(TOOL, src, tmp_path / 'out.pth')
     assert proc.returncode == 2
     err = stderr_lines(proc.stderr)
     assert len(err) == 1 and "'foo.bar'" in err[0]

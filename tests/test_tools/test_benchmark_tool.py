@@ -100,14 +100,31 @@ def test_failing_config_is_reported_and_the_run_goes_on(tmp_path):
     assert 'failed: exit status' in proc.stdout
 
 
-def test_backends_and_the_official_ratio(tmp_path):
-    """Every backend gets a row; the official code is timed in the same
-    run (here a stand-in harness) and each row shows its ratio."""
+def test_every_backend_gets_a_row(tmp_path):
     backends = ['torch', 'torch-bf16', 'torch-fused'] + [
         name for name in ('onnxruntime', 'openvino', 'openvino-int8')
         if importlib.util.find_spec(name.split('-')[0])
         and importlib.util.find_spec('onnx')
     ]
+    out = tmp_path / 'bench.json'
+    proc = run_tool_script(TOOL, SMALL, *TINY, '--no-train', '--no-flops',
+                           '--json', out, '--backend', *backends)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())['results'][SMALL]
+    assert list(result['backends']) == backends
+    for backend, timed in result['backends'].items():
+        assert timed['latency_median_s'] > 0
+        # no official code timed: no ratio
+        assert (f"| monodgp_r18_kitti.py | {backend} | "
+                f"{timed['latency_median_s']:.3f} / ") in proc.stdout
+        assert f"{timed['latency_max_s']:.3f} | - |" in proc.stdout
+
+
+def test_backends_and_the_official_ratio(tmp_path):
+    """The official code is timed in the same run (here a stand-in
+    harness) and each backend's row shows its ratio (the rows of the
+    exported backends are those of the test above)."""
+    backends = ['torch', 'torch-fused']
     root, harness = fake_official(tmp_path)
     out = tmp_path / 'bench.json'
     proc = run_tool_script(
@@ -142,7 +159,7 @@ def test_official_training_step_beside_the_plugin(tmp_path):
     out = tmp_path / 'bench.json'
     proc = run_tool_script(
         TOOL, SMALL, '--shape', '384', '1280', '--runs', '1', '--warmup',
-        '0', '--threads', '1', '--train-batch', '1', '--train-runs', '2',
+        '0', '--threads', '2', '--train-batch', '1', '--train-runs', '2',
         '--no-flops', '--json', out, '--official', root,
         '--official-harness', harness)
     assert proc.returncode == 0, proc.stderr
