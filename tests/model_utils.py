@@ -54,7 +54,7 @@ NO_AUGMENTATION = dict(
     MonoDGPAffineResize=dict(random_crop=0.0))
 
 
-def run_tool_script(path, *args, timeout=None, **kwargs):
+def run_tool_script(path, *args, **kwargs):
     """Run ``tools/<path>`` (e.g. ``'misc/gpu_check.py'``) with this
     Python from the repository root, as its command line does (through
     :func:`script_runs.run_script`).
@@ -63,8 +63,6 @@ def run_tool_script(path, *args, timeout=None, **kwargs):
         subprocess.CompletedProcess: With ``returncode`` and the text of
         ``stdout`` / ``stderr``.
     """
-    if timeout is not None:
-        kwargs['timeout'] = timeout
     return run_script(osp.join(REPO, 'tools', path), *args, cwd=REPO,
                       **kwargs)
 
