@@ -6,9 +6,10 @@
         [--cfg-options k=v ...] [--debug]
 
 Creates the demo data if missing, trains ``monodgp_demo.py`` with mmengine's
-runner, evaluates the final weights with mmdet3d's ``KittiMetric`` on the
-demo val split, prints the Car AP table and writes prediction pictures
-(``<work-dir>/<timestamp>/demo_vis``).
+runner (glibc keeping freed memory in the process, see
+``engine/freed_memory.py``), evaluates the final weights with mmdet3d's
+``KittiMetric`` on the demo val split, prints the Car AP table and writes
+prediction pictures (``<work-dir>/<timestamp>/demo_vis``).
 """
 import argparse
 import os.path as osp
@@ -23,6 +24,7 @@ from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
     add_debug_argument, run_tool)
 from projects.MonoDGP.monodgp.apis.tool_configs import (  # noqa: E402
     cfg_for_demo, fused_adamw_on_cpu)
+from projects.MonoDGP.monodgp.engine import keep_freed_memory  # noqa: E402
 
 DEMO_CONFIG = 'projects/MonoDGP/configs/monodgp_demo.py'
 METRIC_PREFIX = 'Kitti metric/pred_instances_3d/KITTI/'
@@ -78,6 +80,8 @@ def format_table(metrics: dict) -> str:
 
 def main(argv=None) -> dict:
     args = parse_args(argv)
+    # freed tensors stay in the process for the next step (same values)
+    keep_freed_memory()
     ensure_demo_data(args.data_root)
     runner = MonoDGPRunner.from_cfg(build_cfg(args))
     runner.train()
