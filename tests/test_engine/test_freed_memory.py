@@ -1,5 +1,5 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""keep_freed_memory: glibc keeps a freed large block in the process.
+"""keep_freed_memory: a freed large block stays in the process.
 
 Each case runs in its own process, since the setting is process-wide."""
 import platform
@@ -20,11 +20,11 @@ def resident_mib():
         return int(f.read().split()[1]) * 4096 / 2**20
 
 kept = sys.argv[1] == 'keep' and keep_freed_memory()
-before = resident_mib()
 block = torch.empty(96 * 2**20, dtype=torch.uint8)  # above glibc's mmap limit
 block.fill_(1)
+in_use = resident_mib()
 del block
-print(kept, resident_mib() - before)
+print(kept, in_use - resident_mib())
 """
 
 
@@ -38,8 +38,9 @@ def test_a_freed_block_stays_resident_only_when_kept(tmp_path):
     for case in ('default', 'keep'):
         done = run_script(probe, case, cwd=tmp_path)
         assert done.returncode == 0, done.stderr
-        kept, grown = done.stdout.split()
-        rows[case] = (kept, float(grown))
-    # by default the 96 MiB block is unmapped when freed; kept, it stays
-    assert rows['default'][0] == 'False' and rows['default'][1] < 16
-    assert rows['keep'][0] == 'True' and rows['keep'][1] > 80
+        kept, released = done.stdout.split()
+        rows[case] = (kept, float(released))
+    # by default the 96 MiB block goes back to the kernel when freed; kept,
+    # it stays resident
+    assert rows['default'][0] == 'False' and rows['default'][1] > 80
+    assert rows['keep'][0] == 'True' and rows['keep'][1] < 16
