@@ -10,6 +10,7 @@ from model_utils import REPO
 from script_runs import run_script
 
 PROBE = f"""
+import resource
 import sys
 sys.path.insert(0, {str(REPO)!r})
 import torch
@@ -17,7 +18,7 @@ from projects.MonoDGP.monodgp.engine.freed_memory import keep_freed_memory
 
 def resident_mib():
     with open('/proc/self/statm') as f:
-        return int(f.read().split()[1]) * 4096 / 2**20
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
 
 kept = sys.argv[1] == 'keep' and keep_freed_memory()
 block = torch.empty(96 * 2**20, dtype=torch.uint8)  # above glibc's mmap limit

@@ -4,11 +4,11 @@
 glibc maps every block above its mmap threshold (at most 32 MiB) on its
 own and unmaps it when it is freed, and gives the top of the heap back to
 the kernel, so the next tensor of that size is faulted in and zeroed by
-the kernel again: in CPU training, where the depth encoder's attention
-probabilities alone are 236 MB a batch-2 step, that is a million minor
-page faults and seconds of system time per step. With mmap off and no
-trimming, freed blocks stay in malloc's heap for the next allocation.
-The values computed are the same (torch aligns its own allocations).
+the kernel again. CPU training allocates such tensors at every step (the
+depth encoder's attention probabilities: 236 MB at batch 2). With mmap
+off and no trimming, freed blocks stay in malloc's heap for the next
+allocation. The values computed are the same (torch aligns its own
+allocations); what it saves is measured in the README (Benchmarks).
 
 This is what ``GLIBC_TUNABLES=glibc.malloc.mmap_max=0:\
 glibc.malloc.trim_threshold=...`` does for a whole process, set from
@@ -40,7 +40,7 @@ def keep_freed_memory() -> bool:
     mallopt = getattr(ctypes.CDLL(None), 'mallopt', None)
     if mallopt is None:
         return False
-    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), \
-        ctypes.c_int
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    mallopt.restype = ctypes.c_int
     return bool(mallopt(M_MMAP_MAX, 0)) and bool(
         mallopt(M_TRIM_THRESHOLD, NO_TRIM))
