@@ -2,12 +2,11 @@
 """keep_freed_memory: a freed large block stays in the process.
 
 Each case runs in its own process, since the setting is process-wide."""
-import platform
-
 import pytest
 
 from model_utils import REPO
 from script_runs import run_script
+from projects.MonoDGP.monodgp.engine.freed_memory import on_glibc
 
 PROBE = f"""
 import resource
@@ -29,9 +28,7 @@ print(kept, in_use - resident_mib())
 """
 
 
-@pytest.mark.skipif(
-    platform.system() != 'Linux' or platform.libc_ver()[0] != 'glibc',
-    reason='glibc only')
+@pytest.mark.skipif(not on_glibc(), reason='glibc only')
 def test_a_freed_block_stays_resident_only_when_kept(tmp_path):
     probe = tmp_path / 'probe.py'
     probe.write_text(PROBE)

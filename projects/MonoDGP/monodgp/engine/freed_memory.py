@@ -19,13 +19,18 @@ import.
 import ctypes
 import platform
 
-__all__ = ['keep_freed_memory']
+__all__ = ['keep_freed_memory', 'on_glibc']
 
 #: glibc's ``mallopt`` parameters (``malloc.h``)
 M_TRIM_THRESHOLD = -1
 M_MMAP_MAX = -4
 #: the largest trim threshold ``mallopt`` takes (an ``int``)
 NO_TRIM = 2**31 - 1
+
+
+def on_glibc() -> bool:
+    """Whether this process runs on Linux with glibc's malloc."""
+    return platform.system() == 'Linux' and platform.libc_ver()[0] == 'glibc'
 
 
 def keep_freed_memory() -> bool:
@@ -35,11 +40,9 @@ def keep_freed_memory() -> bool:
         bool: Whether it was set: False where the C library is not glibc
         or ``mallopt`` refuses.
     """
-    if platform.system() != 'Linux' or platform.libc_ver()[0] != 'glibc':
+    if not on_glibc():
         return False
-    mallopt = getattr(ctypes.CDLL(None), 'mallopt', None)
-    if mallopt is None:
-        return False
+    mallopt = ctypes.CDLL(None).mallopt
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
     mallopt.restype = ctypes.c_int
     return bool(mallopt(M_MMAP_MAX, 0)) and bool(
