@@ -3,6 +3,9 @@
 ``tests/test_integration/test_malicious_checkpoint.py``): a toy mmengine
 model and the ``MonoDGPRunner`` config that trains it, and a checkpoint
 whose pickle would run code."""
+import pickletools
+import zipfile
+
 import torch
 from mmengine.model import BaseModel
 from torch.utils.data import Dataset
@@ -70,3 +73,34 @@ def runner_cfg(work_dir, max_epochs=2, **kwargs):
         randomness=dict(seed=0),
         default_scope='mmdet3d',
         **kwargs)
+
+
+def checkpoint_globals(path):
+    """Every ``module.name`` global a torch checkpoint's pickle names (what
+    ``torch.serialization.get_unsafe_globals_in_checkpoint`` of torch 2.5+
+    reads, for every torch: ``torch.save`` writes pickle protocol 2, whose
+    globals are ``GLOBAL`` opcodes)."""
+    with zipfile.ZipFile(path) as archive:
+        name = next(n for n in archive.namelist() if n.endswith('data.pkl'))
+        data = archive.read(name)
+    return {
+        arg.replace(' ', '.')
+        for opcode, arg, _ in pickletools.genops(data)
+        if opcode.name == 'GLOBAL'
+    }
+
+
+#: The modules of the globals a weights-only checkpoint of the plugin names.
+PLAIN_MODULES = ('torch', 'collections', '_codecs')
+
+
+def load_plain(path):
+    """Load a checkpoint after checking that its pickle names no global
+    outside :data:`PLAIN_MODULES` (no mmengine, numpy or builtins object:
+    what plain ``torch.load(weights_only=True)`` of torch 2.4+ rebuilds;
+    torch 2.1's own list lacks ``collections.Counter``)."""
+    from projects.MonoDGP.monodgp.engine import load_checkpoint_file
+    names = checkpoint_globals(path)
+    assert names and all(
+        name.split('.')[0] in PLAIN_MODULES for name in names), names
+    return load_checkpoint_file(str(path))

@@ -20,6 +20,7 @@ device. Values assigned with ``[]`` may come from either device (a copy).
 import os.path as osp
 import traceback
 
+import pytest
 import torch
 from torch.overrides import TorchFunctionMode
 
@@ -27,6 +28,30 @@ TAG = '_fake_device'
 CUDA = torch.device('cuda', 0)
 _HERE = osp.abspath(__file__)
 _TORCH = osp.dirname(torch.__file__)
+
+
+def modes_see_indexing() -> bool:
+    """Whether this torch calls a ``TorchFunctionMode`` for tensor
+    indexing (torch 2.1 does not, so the mode cannot tag what indexing
+    returns)."""
+    seen = []
+
+    class Probe(TorchFunctionMode):
+
+        def __torch_function__(self, func, types, args=(), kwargs=None):
+            seen.append(func)
+            return func(*args, **(kwargs or {}))
+
+    with Probe():
+        torch.zeros(2)[0]
+    return len(seen) > 1
+
+
+#: Skip marker of the tests that need :func:`modes_see_indexing`.
+needs_indexing_modes = pytest.mark.skipif(
+    not modes_see_indexing(),
+    reason='this torch calls no torch-function mode for tensor indexing '
+    '(torch 2.1): the fake CUDA tags would be lost there')
 
 
 class DeviceMismatchError(RuntimeError):
@@ -101,6 +126,12 @@ def _name(func) -> str:
 
 #: properties answered from the tag
 _DEVICE_PROPERTIES = {'device', 'is_cuda', 'is_cpu'}
+#: operators that wait for a CUDA tensor's values on the host: copies to
+#: the host, Python numbers of tensors, and outputs whose size depends on
+#: the values (indexing with a boolean mask too, see ``_syncs``)
+_HOST_SYNCS = {'item', 'tolist', '__bool__', '__float__', '__int__',
+               '__index__', 'nonzero', 'argwhere', 'masked_select', 'unique',
+               'unique_consecutive', 'repeat_interleave'}
 #: operators whose tensor arguments may sit on different devices
 _CROSS_DEVICE = {'copy_', 'to', 'cuda', 'cpu', 'type_as', 'new_tensor'}
 #: indexing: the index tensors may stay on the CPU
@@ -115,6 +146,9 @@ class FakeCudaMode(TorchFunctionMode):
         cuda_outputs (int): Outputs tagged 'cuda'.
         cpu_islands (list[str]): Where CUDA tensors went to the CPU
             (``.cpu()`` / ``.to('cpu')``), with the caller.
+        host_syncs (list[str]): ``'op at caller'`` of every operator that
+            would make the host wait for a CUDA tensor (the islands, Python
+            numbers of CUDA tensors, value-sized outputs).
     """
 
     def __init__(self):
@@ -122,6 +156,7 @@ class FakeCudaMode(TorchFunctionMode):
         self.checked = 0
         self.cuda_outputs = 0
         self.cpu_islands = []
+        self.host_syncs = []
 
     def __torch_function__(self, func, types, args=(), kwargs=None):
         kwargs = dict(kwargs or {})
@@ -137,6 +172,7 @@ class FakeCudaMode(TorchFunctionMode):
         if name in ('numpy', '__array__') and device_of(args[0]) == 'cuda':
             raise DeviceMismatchError(
                 f'.{name}() of a CUDA tensor at {_caller()}')
+        self._count_sync(name, args)
         target, args, kwargs = self._target(name, args, kwargs)
         inputs = list(_tensors(args)) + list(_tensors(kwargs))
         if name not in _CROSS_DEVICE:
@@ -150,6 +186,14 @@ class FakeCudaMode(TorchFunctionMode):
         if target is None:
             return out
         return self._tag_outputs(out, inputs, target)
+
+    def _count_sync(self, name, args):
+        first = args[0] if args else None
+        if not isinstance(first, torch.Tensor) or device_of(first) != 'cuda':
+            return
+        if name in _HOST_SYNCS or name in _INDEXING and any(
+                t.dtype == torch.bool for t in _tensors(args[1])):
+            self.host_syncs.append(f'{name} at {_caller()}')
 
     def _target(self, name, args, kwargs):
         """The device an explicit argument asks for; CUDA becomes CPU."""
@@ -178,6 +222,7 @@ class FakeCudaMode(TorchFunctionMode):
         if target == 'cpu' and name in ('cpu', 'to') and \
                 device_of(args[0]) == 'cuda':
             self.cpu_islands.append(_caller())
+            self.host_syncs.append(f'{name} at {_caller()}')
         return target, args, kwargs
 
     def _check(self, name, args, inputs):

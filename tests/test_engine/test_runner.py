@@ -1,7 +1,8 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """MonoDGPRunner (``engine/runner.py``): weights-only checkpoints.
 
-Its checkpoints load with plain ``torch.load(weights_only=True)``, resume
+Its checkpoints name no global outside torch and ``collections`` (what
+plain ``torch.load(weights_only=True)`` rebuilds from torch 2.4 on), resume
 exactly, old ones (``tests/data/checkpoints/legacy_toy_epoch_1.pth``,
 written by the release before weights-only files: mmengine
 ``HistoryBuffer``s and numpy arrays) still load, a bad file is named, and
@@ -15,7 +16,7 @@ import pytest
 import torch
 from mmengine.logging import HistoryBuffer
 
-from checkpoint_utils import runner_cfg
+from checkpoint_utils import checkpoint_globals, load_plain, runner_cfg
 from model_utils import DATA
 from projects.MonoDGP.monodgp import CheckpointReadError, MonoDGPRunner
 from projects.MonoDGP.monodgp.engine import (describe_checkpoint,
@@ -35,8 +36,7 @@ def trained(tmp_path_factory):
 
 def test_new_checkpoints_are_weights_only(trained):
     path, weights = trained
-    assert torch.serialization.get_unsafe_globals_in_checkpoint(path) == []
-    plain = torch.load(path, weights_only=True)
+    plain = load_plain(path)
     for key, value in weights.items():
         assert torch.equal(plain['state_dict'][key], value)
     restored = from_weights_only(plain)
@@ -65,8 +65,8 @@ def test_load_from_and_resume(tmp_path, trained):
 
 def test_legacy_checkpoint_resumes(tmp_path):
     """A checkpoint of the previous release (HistoryBuffer, numpy)."""
-    globals_ = torch.serialization.get_unsafe_globals_in_checkpoint(LEGACY)
-    assert 'mmengine.logging.history_buffer.HistoryBuffer' in globals_
+    assert 'mmengine.logging.history_buffer.HistoryBuffer' in \
+        checkpoint_globals(LEGACY)
     runner = MonoDGPRunner(
         **runner_cfg(tmp_path / 'l', load_from=LEGACY, resume=True))
     runner.load_or_resume()

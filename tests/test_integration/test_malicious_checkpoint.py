@@ -9,7 +9,9 @@ type, exit status 2) and leave no marker.
 import os.path as osp
 
 import pytest
+import torch
 from mmdet3d.apis import MonoDet3DInferencer, init_model
+from mmengine.utils import digit_version
 
 from checkpoint_utils import write_malicious
 from model_utils import (DEMO_CONFIG, KITTI_000007, make_demo_set,
@@ -95,6 +97,10 @@ def test_official_converter(tmp_path, bad):
     assert not (tmp_path / 'out.pth').exists()
 
 
+@pytest.mark.skipif(
+    digit_version(torch.__version__) < digit_version('2.6.0'),
+    reason="mmengine's loader is torch's full pickle before torch 2.6 (the "
+    'plugin leaves it alone; README, Safety)')
 def test_mmdet3d_loaders_stay_weights_only(bad):
     """mmdet3d's own APIs go through mmengine's loader, which the plugin
     leaves as it is (torch's weights-only default refuses the payload)."""

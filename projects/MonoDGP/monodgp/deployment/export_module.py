@@ -39,6 +39,7 @@ operator (``GridSample``, opset 16+), so ONNX Runtime and OpenVINO run the
 graph without custom ops.
 The top-k and box decoding stay outside the graph: ``decode.py``.
 """
+import inspect
 import os
 import os.path as osp
 import warnings
@@ -56,6 +57,11 @@ from .optional import require_package
 __all__ = ['MonoDGPTensorModule', 'export_onnx', 'example_inputs',
            'config_input_shape', 'check_export_shape', 'INPUT_NAMES',
            'OUTPUT_NAMES', 'DEFAULT_OPSET', 'ExportShapeError']
+
+#: The TorchScript exporter: torch 2.5 added the ``dynamo`` switch, 2.9 made
+#: the dynamo exporter the default; before 2.5 TorchScript is the only one.
+TORCHSCRIPT_EXPORTER = dict(dynamo=False) if 'dynamo' in inspect.signature(
+    torch.onnx.export).parameters else {}
 
 INPUT_NAMES = ('img', 'cam2img', 'original_height')
 OUTPUT_NAMES = ('cls_scores', 'box6d', 'size_3d', 'heading', 'depth')
@@ -219,7 +225,7 @@ def export_onnx(model: nn.Module, path: str,
             warnings.simplefilter('ignore', torch.jit.TracerWarning)
             torch.onnx.export(
                 module, tuple(inputs[name] for name in INPUT_NAMES), path,
-                dynamo=False, opset_version=opset,
+                **TORCHSCRIPT_EXPORTER, opset_version=opset,
                 input_names=list(INPUT_NAMES),
                 output_names=list(OUTPUT_NAMES), do_constant_folding=True)
     finally:

@@ -2,8 +2,13 @@
 """Checkpoint files that cannot run code: weights-only loading and saving.
 
 ``torch.load(weights_only=True)`` rebuilds only tensors, containers and the
-globals of an allow-list, so a crafted pickle cannot run code. Two kinds of
-files hold more than that:
+globals of an allow-list, so a crafted pickle cannot run code. torch takes
+extra globals for that list from 2.5 on (``torch.serialization.
+safe_globals``); on older torch (2.1 to 2.4) the file is read by
+:class:`RestrictedUnpickler`, a pickle ``Unpickler`` whose ``find_class``
+returns only torch's own weights-only globals and the allow-list below, and
+refuses the rest in the same words. Two kinds of files hold more than
+tensors:
 
 - checkpoints of mmengine 0.10's runner (and of this plugin before it wrote
   weights-only files) keep ``mmengine.logging.HistoryBuffer`` objects and
@@ -20,13 +25,17 @@ this plugin writes load with plain ``torch.load`` under torch >= 2.6
 them back when a run resumes. Nothing here changes how other code loads
 checkpoints.
 """
+import _compat_pickle
+import codecs
+import collections
 import copy
 import os.path as osp
 import pickle
 import re
+import types
 import warnings
 import zipfile
-from typing import Any, Callable, List, Optional, Union
+from typing import Any, Callable, Dict, List, Optional, Union
 
 import numpy as np
 import torch
@@ -36,8 +45,8 @@ from ..errors import InputError
 
 __all__ = [
     'CheckpointReadError', 'UnsafeCheckpointError', 'CHECKPOINT_GLOBALS',
-    'TRUST_HINT', 'load_checkpoint_file', 'to_weights_only',
-    'from_weights_only'
+    'TRUST_HINT', 'RestrictedUnpickler', 'TORCH_HAS_SAFE_GLOBALS',
+    'load_checkpoint_file', 'to_weights_only', 'from_weights_only'
 ]
 
 #: How to load a trusted file that needs other types; every tool that reads
@@ -48,6 +57,11 @@ TRUST_HINT = ('if you trust this file, load it anyway with '
 HISTORY_BUFFER_TAG = '__history_buffer__'
 #: Tag of a numpy array stored as a tensor.
 NDARRAY_TAG = '__ndarray__'
+#: The numpy dtype of an unsigned array stored as the signed tensor of the
+#: same width (torch before 2.3 has no uint16 / 32 / 64 tensors; numpy's
+#: random state is uint32).
+NDARRAY_DTYPE = '__dtype__'
+UNSIGNED_VIEWS = {'u2': np.int16, 'u4': np.int32, 'u8': np.int64}
 #: The statistics ``HistoryBuffer`` pickles by reference (``getattr`` of
 #: the class): its default statistics methods.
 HISTORY_BUFFER_METHODS = ('min', 'max', 'current', 'mean')
@@ -106,6 +120,81 @@ CHECKPOINT_GLOBALS = [
     (_history_buffer_method, 'builtins.getattr'),
 ] + _numpy_globals()
 
+#: Whether this torch takes extra weights-only globals for one call.
+TORCH_HAS_SAFE_GLOBALS = hasattr(torch.serialization, 'safe_globals')
+
+
+def _restricted_globals() -> Dict[str, Any]:
+    """``module.name`` -> object of everything :class:`RestrictedUnpickler`
+    rebuilds: torch's weights-only globals, plus what later versions of
+    that list hold and torch 2.1's lacks (every dtype, ``torch.device``,
+    ``_codecs.encode`` for the bytes of pickle protocol 2,
+    ``collections.Counter`` of a scheduler's milestones), and
+    :data:`CHECKPOINT_GLOBALS`."""
+    from torch import _weights_only_unpickler
+    allowed = dict(_weights_only_unpickler._get_allowed_globals())
+    for value in vars(torch).values():
+        if isinstance(value, torch.dtype):
+            allowed[str(value)] = value
+    allowed['torch.device'] = torch.device
+    allowed['_codecs.encode'] = codecs.encode
+    allowed['collections.Counter'] = collections.Counter
+    for entry in CHECKPOINT_GLOBALS:
+        obj, name = entry if isinstance(entry, tuple) else (
+            entry, f'{entry.__module__}.{entry.__qualname__}')
+        allowed[name] = obj
+    return allowed
+
+
+class RestrictedUnpickler(pickle.Unpickler):
+    """A pickle ``Unpickler`` that builds only allow-listed globals.
+
+    Every global of a pickle (``GLOBAL``, ``STACK_GLOBAL``, ``INST``,
+    ``OBJ``, the copyreg extensions) is looked up through ``find_class``,
+    so code can only be called through what :func:`_restricted_globals`
+    lists; anything else raises ``pickle.UnpicklingError`` with torch's
+    wording (``Unsupported global: GLOBAL module.name``).
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._allowed = _restricted_globals()
+
+    def find_class(self, module: str, name: str) -> Any:
+        # pickle protocol 2 (torch 2.1's default) names Python 2 modules
+        # (``__builtin__``); pickle's own find_class maps them so
+        module, name = _compat_pickle.NAME_MAPPING.get(
+            (module, name),
+            (_compat_pickle.IMPORT_MAPPING.get(module, module), name))
+        key = f'{module}.{name}'
+        if key not in self._allowed:
+            raise pickle.UnpicklingError(
+                f'Unsupported global: GLOBAL {key} was not an allowed global '
+                'by default')
+        return self._allowed[key]
+
+
+#: The ``pickle_module`` that :func:`torch.load` reads with
+#: :class:`RestrictedUnpickler` (the legacy format calls ``load``).
+RESTRICTED_PICKLE = types.SimpleNamespace(
+    Unpickler=RestrictedUnpickler,
+    load=lambda file, **kwargs: RestrictedUnpickler(file, **kwargs).load(),
+    __name__='monodgp_restricted_pickle')
+
+
+def _load_weights_only(filename: str, map_location,
+                       restricted: bool) -> Any:
+    """``torch.load`` with the allow-list: torch's weights-only unpickler
+    and ``safe_globals``, or :class:`RestrictedUnpickler` (``restricted``,
+    the only way on torch without ``safe_globals``)."""
+    if restricted:
+        return torch.load(filename, map_location=map_location,
+                          pickle_module=RESTRICTED_PICKLE, weights_only=False)
+    with torch.serialization.safe_globals(CHECKPOINT_GLOBALS):
+        return torch.load(
+            filename, map_location=map_location, weights_only=True)
+
+
 #: What torch names when a weights-only load meets a type it may not build.
 _REFUSED_TYPE = re.compile(r'Unsupported global: GLOBAL ([\w.]+)|'
                            r"but got <class '([\w.]+)'>")
@@ -118,7 +207,9 @@ _READ_ERRORS = (EOFError, OSError, RuntimeError, pickle.UnpicklingError,
 def load_checkpoint_file(filename: str,
                          map_location: Optional[Union[str, Callable,
                                                       torch.device]] = None,
-                         trusted: bool = False) -> Any:
+                         trusted: bool = False,
+                         restricted: bool = not TORCH_HAS_SAFE_GLOBALS
+                         ) -> Any:
     """Read a local checkpoint without running pickled code.
 
     Args:
@@ -128,6 +219,9 @@ def load_checkpoint_file(filename: str,
         trusted (bool): Read the file with the full pickle
             (``weights_only=False``), which runs whatever the file holds.
             Only for files you trust. Defaults to False.
+        restricted (bool): Read with :class:`RestrictedUnpickler` instead
+            of torch's weights-only unpickler. Defaults to True only where
+            torch has no ``safe_globals`` (before 2.5).
 
     Returns:
         Any: The loaded object (a dict for every checkpoint).
@@ -148,9 +242,7 @@ def load_checkpoint_file(filename: str,
                           '(--trust-checkpoint): it can run code.')
             return torch.load(
                 filename, map_location=map_location, weights_only=False)
-        with torch.serialization.safe_globals(CHECKPOINT_GLOBALS):
-            return torch.load(
-                filename, map_location=map_location, weights_only=True)
+        return _load_weights_only(filename, map_location, restricted)
     except _READ_ERRORS as err:
         message = str(err)
         refused = _REFUSED_TYPE.search(message)
@@ -171,7 +263,9 @@ def to_weights_only(obj: Any) -> Any:
 
     ``HistoryBuffer`` becomes a dict tagged :data:`HISTORY_BUFFER_TAG`
     (its histories as tensors), a numpy array a dict tagged
-    :data:`NDARRAY_TAG` (a tensor of the same dtype), a numpy scalar a
+    :data:`NDARRAY_TAG` (a tensor of the same dtype; unsigned arrays of 16
+    bits and more as the signed tensor of their bits, with their
+    :data:`NDARRAY_DTYPE`), a numpy scalar a
     python number; dicts (keeping their type: ``OrderedDict``, the
     ``Counter`` of a scheduler's milestones), lists and tuples are walked,
     everything else is kept as it is.
@@ -190,7 +284,14 @@ def to_weights_only(obj: Any) -> Any:
             'max_length': int(obj.max_length)
         }
     if isinstance(obj, np.ndarray):
-        return {NDARRAY_TAG: torch.from_numpy(np.ascontiguousarray(obj))}
+        array = np.ascontiguousarray(obj)
+        if array.dtype.str[1:] in UNSIGNED_VIEWS:
+            return {
+                NDARRAY_TAG: torch.from_numpy(
+                    array.view(UNSIGNED_VIEWS[array.dtype.str[1:]])),
+                NDARRAY_DTYPE: array.dtype.str
+            }
+        return {NDARRAY_TAG: torch.from_numpy(array)}
     if isinstance(obj, np.generic):
         return obj.item()
     if isinstance(obj, dict):
@@ -225,6 +326,8 @@ def from_weights_only(obj: Any) -> Any:
                                  obj['max_length'])
         if set(obj) == {NDARRAY_TAG}:
             return obj[NDARRAY_TAG].numpy()
+        if set(obj) == {NDARRAY_TAG, NDARRAY_DTYPE}:
+            return obj[NDARRAY_TAG].numpy().view(obj[NDARRAY_DTYPE])
         return _map_dict(obj, from_weights_only)
     if isinstance(obj, (list, tuple)) and not hasattr(obj, '_fields'):
         return type(obj)(from_weights_only(v) for v in obj)
