@@ -6,7 +6,10 @@ A randomly initialised ResNet-18 MonoDGP on a 128x256 input: bf16 outputs
 are float32 and near the fp32 ones, the float32 regions of
 ``precision.py`` really compute in float32 under autocast, fp32 is
 untouched, the inference switch leaves training alone, and a bf16 training
-step gives float32 losses near fp32's and finite gradients.
+step gives float32 losses near fp32's and finite gradients. Under any
+autocast (``--amp``'s float16, bfloat16) the head, the matching and the
+35 loss terms stay float32: with logits of +-20 they stay finite and give
+fp32's matches.
 """
 import contextlib
 import os
@@ -214,3 +217,110 @@ def test_bf16_warns_where_the_cpu_emulates_it(monkeypatch, native):
     emulated = [w for w in caught
                 if issubclass(w.category, precision.EmulatedBF16Warning)]
     assert len(emulated) == (0 if native else 1)
+
+
+# ------------------------------------------- any autocast: fp32 head
+#: Relative tolerance of each loss term under autocast against fp32: the
+#: backbone and transformer run in the autocast dtype (bfloat16 keeps 8
+#: mantissa bits, float16 11); measured 1.1e-2 and 4e-4 at most.
+AUTOCAST_RTOL = {torch.bfloat16: 3e-2, torch.float16: 2e-3}
+
+
+def cpu_autocasts(dtype) -> bool:
+    """Whether CPU autocast runs in ``dtype`` (torch 2.1 has float16 CPU
+    autocast refuse or switch itself off)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        try:
+            with torch.autocast('cpu', dtype=dtype):
+                return precision.autocast_dtype('cpu') == dtype
+        except RuntimeError:
+            return False
+
+
+@pytest.fixture(scope='module')
+def confident_model():
+    """A model whose class logits are exactly +-20 (the confident logits
+    where half precision breaks the focal loss and its match cost) and
+    whose boxes come from the parameters alone (the reference chain, with
+    the box branches' last weights zeroed): the matches then depend on
+    nothing the autocast dtype changes. Dropout off."""
+    model = small_model(seed=1)
+    for module in model.modules():
+        if isinstance(module, torch.nn.Dropout):
+            module.p = 0.
+        elif isinstance(module, torch.nn.MultiheadAttention):
+            module.dropout = 0.
+    head = model.bbox_head
+    with torch.no_grad():
+        for cls_branch, reg_branch in zip(head.cls_branches,
+                                          head.reg_branches):
+            cls_branch.weight.zero_()
+            cls_branch.bias.copy_(torch.tensor([20., -20., 20.]))
+            reg_branch.layers[-1].weight.zero_()
+    return model.train()
+
+
+def _losses_and_matches(model, dtype=None, bypass_fp32_head=False):
+    """One step's loss terms, every layer's matches and the gradients,
+    under CPU autocast to ``dtype`` (None: none). ``bypass_fp32_head``
+    calls the head's loss directly, as the model did before it kept the
+    head in float32."""
+    head, matches = model.bbox_head, []
+
+    def assign(layers, targets, num_groups):
+        found = type(head).assign(head, layers, targets, num_groups)
+        matches.extend([t.clone() for t in layer] for layer in found)
+        return found
+
+    head.assign = assign
+    inputs, samples = make_batch((3, 1), (64, 128))
+    context = contextlib.nullcontext() if dtype is None else torch.autocast(
+        'cpu', dtype=dtype)
+    try:
+        model.zero_grad()
+        with context:
+            if bypass_fp32_head:
+                losses = head.loss(
+                    model.forward_features(inputs['imgs'], samples), samples)
+            else:
+                losses = model.loss(inputs, samples)
+        sum(losses.values()).backward()
+    finally:
+        del head.assign
+    grads = [p.grad for p in model.parameters() if p.grad is not None]
+    return {k: v.detach() for k, v in losses.items()}, matches, grads
+
+
+@pytest.mark.parametrize('dtype', [torch.bfloat16, torch.float16])
+def test_head_matcher_and_losses_stay_fp32_under_autocast(
+        confident_model, dtype):
+    if not cpu_autocasts(dtype):
+        pytest.skip(f'this torch has no CPU autocast to {dtype}')
+    ref, ref_matches, _ = _losses_and_matches(confident_model)
+    losses, matches, grads = _losses_and_matches(confident_model, dtype)
+    assert losses.keys() == ref.keys() and len(losses) == 35
+    for key, value in losses.items():
+        assert value.dtype == torch.float32 and torch.isfinite(value), key
+        assert float(value) == pytest.approx(
+            float(ref[key]), rel=AUTOCAST_RTOL[dtype], abs=1e-6), key
+    # the network really ran in the low precision: not bit-identical
+    assert any(float(losses[k]) != float(ref[k]) for k in ref)
+    assert len(matches) == len(ref_matches) == 6
+    for layer, ref_layer in zip(matches, ref_matches):
+        assert all(torch.equal(a, b) for a, b in zip(layer, ref_layer))
+    assert grads and all(torch.isfinite(g).all() for g in grads)
+
+
+def test_half_precision_head_would_mismatch(confident_model):
+    """Guard: a head under float16 autocast (what the model did before)
+    gets other matches and loss terms several times off: the focal
+    match cost's eps of 1e-8 underflows and its log goes infinite."""
+    if not cpu_autocasts(torch.float16):
+        pytest.skip('this torch has no CPU autocast to float16')
+    ref, ref_matches, _ = _losses_and_matches(confident_model)
+    losses, matches, _ = _losses_and_matches(
+        confident_model, torch.float16, bypass_fp32_head=True)
+    assert any(not torch.equal(a, b) for layer, ref_layer in
+               zip(matches, ref_matches) for a, b in zip(layer, ref_layer))
+    assert max(abs(float(losses[k]) / float(ref[k]) - 1) for k in ref) > 1

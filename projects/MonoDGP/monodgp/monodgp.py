@@ -22,6 +22,7 @@ deconvs, the fourth copy of every head branch, the unused depth positional
 embedding); padding masks are derived from ``img_shape`` (the official
 code never pads); the padded 6-D reference is scaled per axis.
 """
+from collections import OrderedDict
 from typing import Dict, List, Optional, Tuple
 
 import torch
@@ -427,12 +428,24 @@ class MonoDGP(Base3DDetector):
         return dict(hidden_states=hidden_states, references=references[:-1])
 
     # --------------------------------------------------------- interface
+    def parse_losses(self, losses: Dict[str, Tensor]
+                     ) -> Tuple[Tensor, Dict[str, float]]:
+        """mmengine's ``parse_losses`` with the logged values as Python
+        numbers, copied to the host together (mmengine's
+        ``RuntimeInfoHook`` would copy each of the 36 on its own)."""
+        loss, log_vars = super().parse_losses(losses)
+        values = torch.stack([
+            value.detach().float().reshape(()) for value in log_vars.values()
+        ]).tolist()
+        return loss, OrderedDict(zip(log_vars, values))
+
     def loss(self, batch_inputs: dict, batch_data_samples: list) -> dict:
         """Losses of a batch (mmdet3d inputs: ``batch_inputs['imgs']``)."""
         head_inputs = self.forward_features(batch_inputs['imgs'],
                                             batch_data_samples)
-        losses = self.bbox_head.loss(head_inputs, batch_data_samples)
-        return losses
+        # the head, the matching and the losses in float32 under any
+        # autocast (precision.py)
+        return float32(self.bbox_head.loss, head_inputs, batch_data_samples)
 
     def predict(self,
                 batch_inputs: dict,
@@ -448,8 +461,8 @@ class MonoDGP(Base3DDetector):
         """
         head_inputs = self.forward_features(batch_inputs['imgs'],
                                             batch_data_samples)
-        results_3d, results_2d = self.bbox_head.predict(
-            head_inputs, batch_data_samples)
+        results_3d, results_2d = float32(self.bbox_head.predict,
+                                         head_inputs, batch_data_samples)
         batch_data_samples = self.add_pred_to_datasample(
             batch_data_samples, results_3d, results_2d)
         for sample in batch_data_samples:
@@ -465,4 +478,5 @@ class MonoDGP(Base3DDetector):
         head_inputs.pop('depth_logits')
         head_inputs.pop('region_probs')
         batch_img_metas = [s.metainfo for s in batch_data_samples]
-        return self.bbox_head(batch_img_metas=batch_img_metas, **head_inputs)
+        return float32(self.bbox_head, batch_img_metas=batch_img_metas,
+                       **head_inputs)

@@ -19,7 +19,15 @@ in float32 with :func:`float32`:
   reference projection;
 - the depth-map softmax of the depth predictor;
 - the whole prediction head: class, box, size, heading and depth branches
-  and the geometry-error depth ``f * H / h + Z_err``.
+  and the geometry-error depth ``f * H / h + Z_err``; in training also the
+  Hungarian matching and every loss.
+
+Those parts run in float32 under any autocast, the ``optim_wrapper``'s of
+mmengine (``--amp``: float16 with dynamic loss scaling; ``AmpOptimWrapper``
+with ``dtype='bfloat16'``) as well: in float16 the focal loss of confident
+logits overflows (mmcv's half kernel gives inf / NaN), the focal match
+cost's ``eps`` of 1e-8 underflows to 0, and mmcv's focal kernel has no
+bfloat16 at all.
 
 ``train_precision='bf16'`` does the same in training (mmengine's
 ``AmpOptimWrapper`` needs a GPU): the forward pass is autocast with the same
@@ -30,14 +38,15 @@ exponent range).
 import contextlib
 import functools
 import warnings
-from typing import Any, Callable
+from typing import Any, Callable, Optional
 
 import torch
+from mmengine.utils import digit_version
 from torch import Tensor
 
 __all__ = ['PRECISIONS', 'FP32', 'BF16', 'check_precision', 'autocast',
-           'float32', 'to_float32', 'cpu_has_native_bf16',
-           'EmulatedBF16Warning']
+           'autocast_enabled', 'autocast_dtype', 'float32', 'to_float32',
+           'cpu_has_native_bf16', 'EmulatedBF16Warning']
 
 #: Default: every op in float32, what the official code computes.
 FP32 = 'fp32'
@@ -62,14 +71,28 @@ class EmulatedBF16Warning(UserWarning):
     """bfloat16 asked for on a CPU that has no bfloat16 instructions."""
 
 
+#: torch's CPU feature checks (torch 2.3+) and the Linux CPU flags that
+#: mean the same where torch has no such check.
+BF16_CPU_CHECKS = ('_is_avx512_bf16_supported', '_is_amx_tile_supported')
+BF16_CPU_FLAGS = ('avx512_bf16', 'amx_bf16')
+CPUINFO = '/proc/cpuinfo'
+
+
 def cpu_has_native_bf16() -> bool:
     """Whether this CPU has bfloat16 instructions (AVX512-BF16 or AMX);
     without them oneDNN emulates bfloat16, slower than float32. oneDNN's
     own ``_is_mkldnn_bf16_supported`` says yes on any AVX-512 CPU, so
-    torch's CPU feature checks decide."""
-    return any(
-        bool(getattr(torch.cpu, name, lambda: False)())
-        for name in ('_is_avx512_bf16_supported', '_is_amx_tile_supported'))
+    torch's CPU feature checks decide, or the CPU flags of
+    ``/proc/cpuinfo`` on a torch without them."""
+    checks = [getattr(torch.cpu, name, None) for name in BF16_CPU_CHECKS]
+    if all(check is not None for check in checks):
+        return any(bool(check()) for check in checks)
+    try:
+        with open(CPUINFO) as f:
+            flags = set(f.read().split())
+    except OSError:
+        return False
+    return any(flag in flags for flag in BF16_CPU_FLAGS)
 
 
 @functools.lru_cache(maxsize=None)
@@ -100,6 +123,33 @@ def autocast(precision: str, device_type: str):
     return torch.autocast(device_type=device_type, dtype=torch.bfloat16)
 
 
+#: ``torch.is_autocast_enabled`` takes a device type from torch 2.4 on;
+#: before, it answers for CUDA and ``is_autocast_cpu_enabled`` for the CPU.
+_AUTOCAST_QUERY_TAKES_DEVICE = digit_version(
+    torch.__version__) >= digit_version('2.4.0')
+
+
+def autocast_enabled(device_type: str) -> bool:
+    """Whether autocast is on for ``device_type`` (``'cpu'``, ``'cuda'``)."""
+    if _AUTOCAST_QUERY_TAKES_DEVICE:
+        return torch.is_autocast_enabled(device_type)
+    if device_type == 'cpu':
+        return torch.is_autocast_cpu_enabled()
+    return torch.is_autocast_enabled()
+
+
+def autocast_dtype(device_type: str) -> Optional[torch.dtype]:
+    """The dtype autocast casts to on ``device_type``; None when it is
+    off."""
+    if not autocast_enabled(device_type):
+        return None
+    if _AUTOCAST_QUERY_TAKES_DEVICE:
+        return torch.get_autocast_dtype(device_type)
+    if device_type == 'cpu':
+        return torch.get_autocast_cpu_dtype()
+    return torch.get_autocast_gpu_dtype()
+
+
 def to_float32(obj: Any) -> Any:
     """Floating tensors of a nested dict / list / tuple cast to float32."""
     if torch.is_tensor(obj):
@@ -111,15 +161,18 @@ def to_float32(obj: Any) -> Any:
     return obj
 
 
-def _device_type(args: tuple) -> str:
-    """Device type of the first tensor among ``args`` (CPU if none)."""
-    for arg in args:
-        if isinstance(arg, Tensor):
-            return arg.device.type
-        if isinstance(arg, (list, tuple)) and arg and isinstance(
-                arg[0], Tensor):
-            return arg[0].device.type
-    return 'cpu'
+def _device_type(obj: Any) -> Optional[str]:
+    """Device type of the first tensor in ``obj`` (nested lists, tuples
+    and dicts), or None."""
+    if isinstance(obj, Tensor):
+        return obj.device.type
+    values = obj.values() if isinstance(obj, dict) else obj if isinstance(
+        obj, (list, tuple)) else ()
+    for value in values:
+        found = _device_type(value)
+        if found is not None:
+            return found
+    return None
 
 
 def float32(fn: Callable, *args, **kwargs) -> Any:
@@ -138,8 +191,8 @@ def float32(fn: Callable, *args, **kwargs) -> Any:
     Returns:
         What ``fn`` returns.
     """
-    device_type = _device_type(args + tuple(kwargs.values()))
-    if not torch.is_autocast_enabled(device_type):
+    device_type = _device_type((args, kwargs)) or 'cpu'
+    if not autocast_enabled(device_type):
         return fn(*args, **kwargs)
     with torch.autocast(device_type=device_type, enabled=False):
         return fn(*to_float32(args), **to_float32(kwargs))

@@ -21,7 +21,7 @@ from mmdet.models.layers import (DeformableDetrTransformerDecoder,
 from mmengine.model import ModuleList
 from torch import Tensor, nn
 
-from ..precision import float32
+from ..precision import autocast_dtype, float32
 from .box_aware_deformable_attention import MonoDGPBoxAwareDeformableAttention
 from .cpu_dropout import drop
 
@@ -91,6 +91,12 @@ class AttentionOutputOnly(nn.MultiheadAttention):
                 and not is_causal):
             return self._explicit_attention(query, key, value,
                                             key_padding_mask, attn_mask), None
+        dtype = autocast_dtype(query.device.type)
+        if dtype is not None:
+            # what autocast makes of the projections anyway; torch 2.1 then
+            # builds its float masks in that dtype too (its fused kernel
+            # refuses a float32 mask beside half-precision queries)
+            query, key, value = (x.to(dtype) for x in (query, key, value))
         return super().forward(
             query,
             key,
