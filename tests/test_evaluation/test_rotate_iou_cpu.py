@@ -13,16 +13,18 @@ import pickle
 import subprocess
 import sys
 import textwrap
+import types
 
 import numpy as np
 import pytest
 import torch
 
-from projects.MonoDGP.monodgp.evaluation import (ROTATE_IOU_MODULE,
-                                                 cpu_rotate_iou_installed,
-                                                 install_cpu_rotate_iou,
-                                                 rotate_iou_cpu_eval,
-                                                 uninstall_cpu_rotate_iou)
+from projects.MonoDGP.monodgp.evaluation import (cpu_rotate_iou,
+                                                 rotate_iou_selection)
+from projects.MonoDGP.monodgp.evaluation.rotate_iou_cpu import \
+    rotate_iou_cpu_eval
+from projects.MonoDGP.monodgp.evaluation.rotate_iou_selection import (
+    ROTATE_IOU_MODULE, cuda_rotate_iou_works)
 
 # ---------------------------------------------------------------------------
 # fixtures and helpers
@@ -33,14 +35,16 @@ from projects.MonoDGP.monodgp.evaluation import (ROTATE_IOU_MODULE,
 def cpu_path():
     """Route mmdet3d's rotate_iou to the CPU version for this module.
 
-    Forced, so the CPU code is what is tested on CUDA machines too; undone
-    afterwards only if this fixture was the one that installed it.
+    Forced, so the CPU code is what is tested on CUDA machines too.
     """
-    was_installed = cpu_rotate_iou_installed()
-    assert install_cpu_rotate_iou(force=True)
-    yield
-    if not was_installed:
-        uninstall_cpu_rotate_iou()
+    with cpu_rotate_iou(force=True) as active:
+        assert active
+        yield
+
+
+def cpu_port_in_place():
+    module = sys.modules.get(ROTATE_IOU_MODULE)
+    return getattr(module, 'rotate_iou_gpu_eval', None) is rotate_iou_cpu_eval
 
 
 def _same(a, b):
@@ -270,35 +274,81 @@ def test_shapes_dtypes_and_empty_inputs():
         rotate_iou_cpu_eval(boxes.astype(np.float32), boxes))
 
 
-def test_install_is_idempotent_and_reversible(cpu_path):
+def test_block_nests_and_restores_sys_modules(cpu_path):
     from mmdet3d.evaluation.functional.kitti_utils.rotate_iou import \
         rotate_iou_gpu_eval
     assert rotate_iou_gpu_eval is rotate_iou_cpu_eval
     stub = sys.modules[ROTATE_IOU_MODULE]
-    assert install_cpu_rotate_iou() and install_cpu_rotate_iou(force=True)
-    assert sys.modules[ROTATE_IOU_MODULE] is stub
-    assert uninstall_cpu_rotate_iou()
-    assert ROTATE_IOU_MODULE not in sys.modules
-    assert not uninstall_cpu_rotate_iou()
-    assert install_cpu_rotate_iou(force=True)
-    assert cpu_rotate_iou_installed()
+    with cpu_rotate_iou() as inner, cpu_rotate_iou(force=True) as forced:
+        assert inner and forced and sys.modules[ROTATE_IOU_MODULE] is stub
+    assert sys.modules[ROTATE_IOU_MODULE] is stub  # the outer block's
 
 
-def test_plain_install_follows_cuda_availability():
+class _FakeKernelModule(types.ModuleType):
+    """What ``import rotate_iou`` gives in the probe: a kernel that runs
+    (the port's own answers), is off, or raises."""
+
+    def __init__(self, answer):
+        super().__init__(ROTATE_IOU_MODULE)
+        self.answer = answer
+        self.calls = 0
+
+    def rotate_iou_gpu_eval(self, boxes, query, criterion=-1):
+        self.calls += 1
+        if self.answer == 'raise':
+            raise RuntimeError('NvvmSupportError: libNVVM cannot be found')
+        iou = rotate_iou_cpu_eval(boxes, query, criterion)
+        return iou + (0.01 if self.answer == 'off' else 0.)
+
+
+@pytest.fixture
+def numba_sees_a_gpu(monkeypatch):
+    """numba says a CUDA GPU is there; the probe's cache is cleared."""
     from numba import cuda
-    was_installed = cpu_rotate_iou_installed()
-    uninstall_cpu_rotate_iou()
+    monkeypatch.setattr(cuda, 'is_available', lambda: True)
+    cuda_rotate_iou_works.cache_clear()
+    yield monkeypatch
+    cuda_rotate_iou_works.cache_clear()
+
+
+@pytest.mark.parametrize('answer,kept', [('right', True), ('off', False),
+                                         ('raise', False),
+                                         ('import fails', False)])
+def test_cuda_kernel_only_after_a_probe_call(numba_sees_a_gpu, answer,
+                                             kept):
+    lines = []
+    numba_sees_a_gpu.setattr(rotate_iou_selection, 'print_log',
+                             lambda msg, **kwargs: lines.append(msg))
+    fake = None if answer == 'import fails' else _FakeKernelModule(answer)
+    # None in sys.modules makes the probe's import raise ImportError
+    numba_sees_a_gpu.setitem(sys.modules, ROTATE_IOU_MODULE, fake)
+    with cpu_rotate_iou() as on_cpu:
+        assert on_cpu is not kept
+        assert cpu_port_in_place() is not kept
+    assert sys.modules[ROTATE_IOU_MODULE] is fake  # put back
+    if fake is not None:
+        assert fake.calls == 1
+    with cpu_rotate_iou() as again:  # probed once per process
+        assert again is not kept
+    assert fake is None or fake.calls == 1
+    assert len(lines) == (0 if kept else 1), lines
+    if not kept:
+        assert 'KITTI BEV/3D IoU: the CPU port' in lines[0]
+        assert 'kernel' in lines[0] or 'ImportError' in lines[0]
+
+
+def test_no_gpu_means_the_port_without_a_probe(monkeypatch):
+    from numba import cuda
+    monkeypatch.setattr(cuda, 'is_available', lambda: False)
+    fake = _FakeKernelModule('right')
+    monkeypatch.setitem(sys.modules, ROTATE_IOU_MODULE, fake)
+    cuda_rotate_iou_works.cache_clear()
     try:
-        if cuda.is_available():
-            assert not install_cpu_rotate_iou()
-            assert not cpu_rotate_iou_installed()
-        else:
-            assert install_cpu_rotate_iou()
-            assert cpu_rotate_iou_installed()
+        with cpu_rotate_iou() as on_cpu:
+            assert on_cpu and cpu_port_in_place()
     finally:
-        uninstall_cpu_rotate_iou()
-        if was_installed:
-            install_cpu_rotate_iou(force=True)
+        cuda_rotate_iou_works.cache_clear()
+    assert fake.calls == 0 and sys.modules[ROTATE_IOU_MODULE] is fake
 
 
 # ---------------------------------------------------------------------------
@@ -396,7 +446,7 @@ def test_upstream_do_eval(cpu_path):
     assert np.allclose(ap40_bev, zeros)
     assert np.allclose(ap40_3d, zeros)
     assert np.allclose(ap40_aos, expected_ap40_aos)
-    assert cpu_rotate_iou_installed()
+    assert cpu_port_in_place()
 
 
 def test_upstream_kitti_eval(cpu_path):
@@ -596,4 +646,4 @@ def test_kitti_metric_end_to_end_on_cpu(cpu_path, tmp_path):
                 # class mean of the strict values, rounded to 4 decimals
                 assert results[f'{prefix}Overall_{kind}_{ap}_{level}'] == \
                     33.3333
-    assert cpu_rotate_iou_installed()
+    assert cpu_port_in_place()

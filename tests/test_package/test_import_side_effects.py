@@ -30,8 +30,9 @@ def test_import_changes_no_other_module():
 
 
 def test_metric_evaluates_with_the_cpu_iou_only_inside():
-    from projects.MonoDGP.monodgp.evaluation import (ROTATE_IOU_MODULE,
-                                                     cpu_rotate_iou)
+    from projects.MonoDGP.monodgp.evaluation import cpu_rotate_iou
+    from projects.MonoDGP.monodgp.evaluation.rotate_iou_selection import \
+        ROTATE_IOU_MODULE
     before = sys.modules.get(ROTATE_IOU_MODULE)
     with cpu_rotate_iou(force=True) as active:
         assert active

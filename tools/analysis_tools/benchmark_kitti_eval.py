@@ -16,6 +16,7 @@ Usage::
         [--seed 0]
 """
 import argparse
+import contextlib
 import os
 import platform
 import sys
@@ -52,12 +53,15 @@ def main():
     import torch
 
     import mmdet3d
-    from projects.MonoDGP.monodgp.evaluation import (ROTATE_IOU_MODULE,
-                                                     cpu_rotate_iou_installed,
-                                                     install_cpu_rotate_iou)
-    install_cpu_rotate_iou(force=not args.keep_cuda)
+    from projects.MonoDGP.monodgp.evaluation import cpu_rotate_iou
+    from projects.MonoDGP.monodgp.evaluation.rotate_iou_selection import \
+        ROTATE_IOU_MODULE
+
+    # for the whole process (the block ends with it)
+    on_cpu = contextlib.ExitStack().enter_context(
+        cpu_rotate_iou(force=not args.keep_cuda))
     backend = ('CPU port (numba njit, prange)'
-               if cpu_rotate_iou_installed() else 'mmdet3d CUDA kernel')
+               if on_cpu else 'mmdet3d CUDA kernel')
     from mmdet3d.evaluation.functional import kitti_eval
     from mmdet3d.evaluation.functional.kitti_utils import eval as kitti_mod
 

@@ -20,7 +20,7 @@ from .engine import (MonoDGPCheckpointMatchHook, CheckpointReadError,
                      MonoDGPAdamW, MonoDGPRunner, MonoDGPNonFiniteLossHook,
                      UnsafeCheckpointError, load_checkpoint_file)
 from .evaluation import (MonoDGPKittiMetric, MonoDGPWaymoMetric,
-                         cpu_rotate_iou, install_cpu_rotate_iou)
+                         cpu_rotate_iou)
 from .geometry_error_coder import GeometryErrorCoder
 from .group_hungarian_assigner import MonoDGPGroupHungarianAssigner
 from .layers import (MonoDGPBoxAwareDeformableAttention, DepthGuidedDecoder3D,
@@ -40,8 +40,8 @@ __all__ = [
     'MonoDGPLoadImageFromFile', 'MonoDGPLoadLabelFields',
     'MonoDGPPhotoMetricDistortion', 'MonoDGPRandomFlip3D', 'MonoDGPRegionMask',
     'PackMonoDGPInputs', 'MonoDGPWaymoDataset', 'MonoDGPKittiMetric',
-    'MonoDGPWaymoMetric', 'MonoDGPDepthPredictor', 'install_cpu_rotate_iou',
-    'cpu_rotate_iou', 'GeometryErrorCoder', 'MonoDGPGroupHungarianAssigner',
+    'MonoDGPWaymoMetric', 'MonoDGPDepthPredictor', 'cpu_rotate_iou',
+    'GeometryErrorCoder', 'MonoDGPGroupHungarianAssigner',
     'MonoDGPBoxAwareDeformableAttention', 'DepthGuidedDecoder3D',
     'VisualDecoder2D', 'MonoDGPDepthMapFocalLoss', 'MonoDGPDimAwareL1Loss',
     'MonoDGPHeadingBinLoss', 'MonoDGPLaplacianDepthLoss', 'RegionDiceLoss',

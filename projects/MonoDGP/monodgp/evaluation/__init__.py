@@ -7,9 +7,7 @@ from .kitti_metric import (KITTI_LINE, MMDET3D_PROTOCOL, OFFICIAL_PROTOCOL,
                            kitti_aos, write_kitti_lines, write_kitti_result)
 from .official_results import (OFFICIAL_KITTI_LINE, official_kitti_anno,
                                round_as_written)
-from .rotate_iou_cpu import (ROTATE_IOU_MODULE, cpu_rotate_iou,
-                             cpu_rotate_iou_installed, install_cpu_rotate_iou,
-                             rotate_iou_cpu_eval, uninstall_cpu_rotate_iou)
+from .rotate_iou_selection import cpu_rotate_iou
 from .waymo_detection_eval import WaymoDetectionEval, waymo_detection_metrics
 from .waymo_mono_metric import MonoDGPWaymoMetric
 
@@ -18,8 +16,6 @@ __all__ = [
     'format_kitti_lines',
     'kitti_aos', 'KITTI_LINE', 'PROTOCOLS', 'OFFICIAL_PROTOCOL',
     'MMDET3D_PROTOCOL', 'OFFICIAL_KITTI_LINE',
-    'official_kitti_anno', 'round_as_written', 'ROTATE_IOU_MODULE',
-    'rotate_iou_cpu_eval', 'install_cpu_rotate_iou',
-    'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed', 'cpu_rotate_iou',
+    'official_kitti_anno', 'round_as_written', 'cpu_rotate_iou',
     'MonoDGPWaymoMetric', 'WaymoDetectionEval', 'waymo_detection_metrics'
 ]

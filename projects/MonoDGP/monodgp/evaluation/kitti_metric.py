@@ -40,7 +40,7 @@ from mmdet3d.registry import METRICS
 
 from ..kitti_io import EVAL_CLASSES
 from .official_results import OFFICIAL_KITTI_LINE, official_kitti_anno
-from .rotate_iou_cpu import cpu_rotate_iou
+from .rotate_iou_selection import cpu_rotate_iou
 
 __all__ = [
     'MonoDGPKittiMetric', 'write_kitti_result', 'write_kitti_lines',

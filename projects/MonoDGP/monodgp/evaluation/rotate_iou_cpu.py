@@ -30,36 +30,21 @@ This module re-implements the same computation for the CPU:
   all-float32 variant of this port differs from the simulator by up to ~1e-4
   in IoU for boxes tens of metres away (usually < 1e-6), and exactly
   identical yawed boxes can flip between 0, 1/3 and 1.
-* :func:`cpu_rotate_iou` makes mmdet3d's evaluation use it, for the
-  duration of a ``with`` block, where CUDA is not available, without
-  importing (and so without compiling) the CUDA module;
-  ``MonoDGPKittiMetric`` evaluates inside one. :func:`install_cpu_rotate_iou`
-  / :func:`uninstall_cpu_rotate_iou` do the same for a whole process, for
-  tools that ask for it.
+
+``rotate_iou_selection.cpu_rotate_iou`` decides which of the two mmdet3d's
+evaluation uses and puts this one in place.
 
 Known quirks of the kernel are reproduced on purpose, for instance the IoU of
 two identical yawed boxes is not always 1 (mmdet3d issues #2839 and #2910),
 and the kernel's point-in-box test treats a box with a zero side as an
 infinite strip.
 """
-import contextlib
 import math
-import sys
-import types
-from importlib.machinery import ModuleSpec
-from typing import Iterator
 
 import numba
 import numpy as np
 
-__all__ = [
-    'ROTATE_IOU_MODULE', 'rotate_iou_cpu_eval', 'install_cpu_rotate_iou',
-    'uninstall_cpu_rotate_iou', 'cpu_rotate_iou_installed', 'cpu_rotate_iou'
-]
-
-#: Full name of mmdet3d's CUDA module that :func:`install_cpu_rotate_iou`
-#: stands in for.
-ROTATE_IOU_MODULE = 'mmdet3d.evaluation.functional.kitti_utils.rotate_iou'
+__all__ = ['rotate_iou_cpu_eval']
 
 # The kernel keeps the vertices of the intersection polygon in a local array
 # of 16 float32, i.e. 8 vertices.  Degenerate pairs (corners on the other
@@ -359,120 +344,3 @@ def rotate_iou_cpu_eval(boxes, query_boxes, criterion=-1, device_id=0):
         return np.zeros((boxes.shape[0], query_boxes.shape[0]),
                         dtype=np.float32)
     return _rotate_iou_matrix(boxes, query_boxes, int(criterion))
-
-
-def _cuda_available():
-    """Tell whether numba can use a CUDA GPU, without compiling anything.
-
-    Returns:
-        bool: ``numba.cuda.is_available()``; False if numba's CUDA support
-        cannot even be imported or probed.
-    """
-    try:
-        from numba import cuda
-        return bool(cuda.is_available())
-    except Exception:  # noqa: BLE001 - any failure means "no usable CUDA"
-        return False
-
-
-def cpu_rotate_iou_installed():
-    """Tell whether mmdet3d's ``rotate_iou`` currently resolves to this CPU
-    version.
-
-    Returns:
-        bool: True when :func:`install_cpu_rotate_iou` is in effect.
-    """
-    module = sys.modules.get(ROTATE_IOU_MODULE)
-    return bool(getattr(module, '__monodgp_cpu_rotate_iou__', False))
-
-
-def install_cpu_rotate_iou(force=False):
-    """Make mmdet3d's KITTI evaluation use :func:`rotate_iou_cpu_eval`.
-
-    ``eval.py`` imports the kernel lazily, inside ``bev_box_overlap`` and
-    ``d3_box_overlap``, with ``from .rotate_iou import rotate_iou_gpu_eval``.
-    This puts a small module under that name into ``sys.modules`` whose
-    ``rotate_iou_gpu_eval`` is the CPU function, so that import finds it
-    instead of compiling the CUDA module.  Idempotent.
-
-    Args:
-        force (bool, optional): Install even when CUDA is available (for
-            example to get the same numbers on GPU and CPU machines) and even
-            when mmdet3d's CUDA module was already imported.  Defaults to
-            False: keep the CUDA kernel when numba can use a GPU.
-
-    Returns:
-        bool: True when the CPU version is in effect after the call.
-    """
-    if cpu_rotate_iou_installed():
-        return True
-    if not force:
-        if ROTATE_IOU_MODULE in sys.modules:
-            return False  # the CUDA module imported fine: keep it
-        if _cuda_available():
-            return False
-    stub = types.ModuleType(
-        ROTATE_IOU_MODULE,
-        'CPU stand-in for mmdet3d rotate_iou installed by MonoDGP '
-        '(projects.MonoDGP.monodgp.evaluation.rotate_iou_cpu).')
-    stub.__spec__ = ModuleSpec(ROTATE_IOU_MODULE, None)
-    stub.__package__ = ROTATE_IOU_MODULE.rpartition('.')[0]
-    stub.rotate_iou_gpu_eval = rotate_iou_cpu_eval
-    stub.rotate_iou_cpu_eval = rotate_iou_cpu_eval
-    stub.__monodgp_cpu_rotate_iou__ = True
-    stub.__monodgp_replaced__ = sys.modules.get(ROTATE_IOU_MODULE)
-    sys.modules[ROTATE_IOU_MODULE] = stub
-    parent = sys.modules.get(stub.__package__)
-    if parent is not None:
-        setattr(parent, 'rotate_iou', stub)
-    return True
-
-
-def uninstall_cpu_rotate_iou():
-    """Undo :func:`install_cpu_rotate_iou` (mainly for tests).
-
-    Restores the module that was replaced (the CUDA module when it had been
-    imported before a forced install), or removes the name so that the next
-    import loads mmdet3d's CUDA module again.
-
-    Returns:
-        bool: True when something was uninstalled.
-    """
-    module = sys.modules.get(ROTATE_IOU_MODULE)
-    if not getattr(module, '__monodgp_cpu_rotate_iou__', False):
-        return False
-    previous = module.__monodgp_replaced__
-    parent = sys.modules.get(module.__package__)
-    if previous is None:
-        del sys.modules[ROTATE_IOU_MODULE]
-        if parent is not None and getattr(parent, 'rotate_iou',
-                                          None) is module:
-            delattr(parent, 'rotate_iou')
-    else:
-        sys.modules[ROTATE_IOU_MODULE] = previous
-        if parent is not None:
-            setattr(parent, 'rotate_iou', previous)
-    return True
-
-
-@contextlib.contextmanager
-def cpu_rotate_iou(force: bool = False) -> Iterator[bool]:
-    """mmdet3d's KITTI evaluation with the CPU rotated IoU, in a block.
-
-    Installs it as :func:`install_cpu_rotate_iou` does (where numba sees no
-    CUDA device, or always with ``force``) and, on leaving the block, takes
-    it out again if this call put it in: ``sys.modules`` is as before.
-
-    Args:
-        force (bool): See :func:`install_cpu_rotate_iou`. Defaults to False.
-
-    Yields:
-        bool: True when the CPU version is in effect inside the block.
-    """
-    was_installed = cpu_rotate_iou_installed()
-    active = install_cpu_rotate_iou(force)
-    try:
-        yield active
-    finally:
-        if active and not was_installed:
-            uninstall_cpu_rotate_iou()
