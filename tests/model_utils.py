@@ -74,6 +74,24 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def spawn_ranks(fn, args, nprocs, timeout=300):
+    """``torch.multiprocessing.spawn(fn, args, nprocs)``, failing after
+    ``timeout`` seconds instead of waiting for ever (ranks that fell out of
+    step hang in a collective)."""
+    import time
+
+    import torch.multiprocessing as mp
+    context = mp.spawn(fn, args=args, nprocs=nprocs, join=False)
+    deadline = time.monotonic() + timeout
+    while not context.join(timeout=1):
+        if time.monotonic() > deadline:
+            for process in context.processes:
+                process.kill()
+            raise TimeoutError(f'{nprocs} ranks still running after '
+                               f'{timeout} s: a collective that not every '
+                               'rank reached?')
+
+
 def stderr_lines(stderr):
     """The lines of a tool's stderr without Python's warning records (the
     ``file:line: SomeWarning: ...`` line and its indented source line),

@@ -60,13 +60,16 @@ class Stop(Exception):
 
 
 class Recorder(Hook):
-    """Records losses and batch indices; can kill the run or send SIGINT."""
+    """Records losses and batch indices; can kill the run or send itself
+    ``signum`` (SIGINT by default) in iteration ``signal_at`` (1-based)."""
 
     priority = 'LOWEST'
 
-    def __init__(self, stop_after=None, sigint_at=None):
+    def __init__(self, stop_after=None, signal_at=None,
+                 signum=signal.SIGINT):
         self.losses, self.batches = [], []
-        self.stop_after, self.sigint_at = stop_after, sigint_at
+        self.stop_after, self.signal_at = stop_after, signal_at
+        self.signum = signum
 
     def before_train_iter(self, runner, batch_idx, data_batch=None):
         if 'idx' in data_batch:
@@ -74,8 +77,8 @@ class Recorder(Hook):
         else:
             self.batches.append(
                 [s.sample_idx for s in data_batch['data_samples']])
-        if self.sigint_at == runner.iter + 1:
-            signal.raise_signal(signal.SIGINT)
+        if self.signal_at == runner.iter + 1:
+            signal.raise_signal(self.signum)
 
     def after_train_iter(self, runner, batch_idx, data_batch=None,
                          outputs=None):
@@ -123,5 +126,4 @@ def make_runner(work_dir,
         custom_hooks=[
             dict(type='MonoDGPMidEpochResumeHook'), recorder, *hooks
         ],
-        randomness=dict(seed=0),
-        **kwargs)
+        **dict(dict(randomness=dict(seed=0)), **kwargs))

@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 import torch
 
+from checkpoint_utils import load_plain
 from projects.MonoDGP.monodgp.engine import MonoDGPInterruptCheckpointHook
-from projects.MonoDGP.monodgp.engine.hooks import worker_init_ignoring_sigint
+from projects.MonoDGP.monodgp.engine.hooks import worker_init_ignoring_signals
 from training_utils import Recorder, make_runner
 
 
 def test_ctrl_c_leaves_resumable_checkpoint(tmp_path, reference):
-    first = Recorder(sigint_at=5)
+    first = Recorder(signal_at=5)
     previous = signal.getsignal(signal.SIGINT)
     with pytest.raises(KeyboardInterrupt, match='after iteration 5'):
         make_runner(tmp_path, first, hooks=[MonoDGPInterruptCheckpointHook()],
@@ -27,7 +28,7 @@ def test_ctrl_c_leaves_resumable_checkpoint(tmp_path, reference):
     assert signal.getsignal(signal.SIGINT) is previous
     ckpt = tmp_path / 'interrupted_iter_5.pth'
     assert (tmp_path / 'last_checkpoint').read_text() == str(ckpt)
-    meta = torch.load(ckpt, weights_only=True)['meta']  # no pickled code
+    meta = load_plain(ckpt)['meta']  # no pickled code
     assert (meta['epoch'], meta['iter']) == (0, 5)
     second = Recorder()
     make_runner(tmp_path, second, resume=True).train()  # auto: last_ckpt
@@ -35,11 +36,99 @@ def test_ctrl_c_leaves_resumable_checkpoint(tmp_path, reference):
                                rtol=0, atol=1e-6)
 
 
-def test_workers_ignore_sigint():
-    previous, seen = signal.getsignal(signal.SIGINT), []
+def test_workers_ignore_sigint_and_sigterm():
+    signals = (signal.SIGINT, signal.SIGTERM)
+    previous, seen = [signal.getsignal(s) for s in signals], []
     try:
-        worker_init_ignoring_sigint(3, init_fn=seen.append)
-        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        worker_init_ignoring_signals(3, init_fn=seen.append)
+        assert all(signal.getsignal(s) is signal.SIG_IGN for s in signals)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for signum, handler in zip(signals, previous):
+            signal.signal(signum, handler)
     assert seen == [3]
+
+
+def test_sigterm_leaves_resumable_checkpoint(tmp_path, reference):
+    first = Recorder(signal_at=4, signum=signal.SIGTERM)
+    previous = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt, match='SIGTERM.*after iteration 4'):
+        make_runner(tmp_path, first, hooks=[MonoDGPInterruptCheckpointHook()],
+                    ckpt_hook=False).train()
+    assert signal.getsignal(signal.SIGTERM) is previous
+    assert (tmp_path / 'last_checkpoint').read_text() == str(
+        tmp_path / 'interrupted_iter_4.pth')
+    second = Recorder()
+    make_runner(tmp_path, second, resume=True).train()
+    np.testing.assert_allclose(second.losses, reference.losses[4:],
+                               rtol=0, atol=1e-6)
+
+
+# ------------------------------------------------ two processes (gloo)
+WORLD_SIZE, SIGNAL_AT = 2, 2  # 3 iterations per epoch and rank, 6 in all
+
+
+def _ddp_runner(work_dir, recorder, **kwargs):
+    """The toy run as one of two gloo processes (each rank its own seed,
+    so that a rank resumed with another rank's RNG state diverges)."""
+    return make_runner(
+        work_dir, recorder, launcher='pytorch',
+        cfg=dict(model_wrapper_cfg=dict(
+            type='MMDistributedDataParallel', device_ids=None,
+            broadcast_buffers=False)),
+        randomness=dict(seed=0, diff_rank_seed=True),
+        hooks=[MonoDGPInterruptCheckpointHook()], ckpt_hook=False, **kwargs)
+
+
+def _ddp_worker(rank, port, out_dir):
+    import os
+
+    import torch.distributed as dist
+    torch.set_num_threads(1)
+    os.environ.update(MASTER_ADDR='127.0.0.1', MASTER_PORT=str(port),
+                      RANK=str(rank), LOCAL_RANK=str(rank),
+                      WORLD_SIZE=str(WORLD_SIZE))
+    dist.init_process_group('gloo', rank=rank, world_size=WORLD_SIZE)
+    try:
+        out = {}
+        runner = _ddp_runner(f'{out_dir}/ref', Recorder())
+        runner.train()
+        out['reference'] = runner.model.module.state_dict()
+        # SIGTERM reaches rank 1 only, in iteration SIGNAL_AT
+        recorder = Recorder(signal_at=SIGNAL_AT if rank == 1 else None,
+                            signum=signal.SIGTERM)
+        runner = _ddp_runner(f'{out_dir}/run', recorder)
+        try:
+            runner.train()
+        except KeyboardInterrupt as err:
+            out['stopped'] = (runner.iter, str(err))
+        runner = _ddp_runner(f'{out_dir}/run', Recorder(), resume=True)
+        runner.train()
+        out['resumed'] = runner.model.module.state_dict()
+        torch.save(out, f'{out_dir}/rank{rank}.pth')
+    finally:
+        dist.destroy_process_group()
+
+
+def test_ddp_ranks_stop_together_and_resume_exactly(tmp_path):
+    """SIGTERM on one of two ranks: both save after the same iteration, one
+    checkpoint with each rank's RNG state; the resumed run's weights are
+    bit for bit those of an uninterrupted run."""
+    from checkpoint_utils import load_plain
+    from model_utils import free_port, spawn_ranks
+    spawn_ranks(_ddp_worker, (free_port(), str(tmp_path)), WORLD_SIZE,
+                timeout=240)
+    ranks = [load_plain(tmp_path / f'rank{r}.pth') for r in range(WORLD_SIZE)]
+    for rank, out in enumerate(ranks):
+        # 0-based runner.iter of the last iteration done
+        assert out['stopped'][0] == SIGNAL_AT - 1, (rank, out['stopped'])
+        assert f'after iteration {SIGNAL_AT}' in out['stopped'][1]
+    assert 'SIGTERM' in ranks[1]['stopped'][1]
+    assert "another rank's signal" in ranks[0]['stopped'][1]
+    ckpt = tmp_path / 'run' / f'interrupted_iter_{SIGNAL_AT}.pth'
+    states = load_plain(ckpt)['meta']['rng_state']
+    assert isinstance(states, list) and len(states) == WORLD_SIZE
+    assert not torch.equal(states[0]['torch'], states[1]['torch'])
+    for out in ranks:
+        assert out['resumed'].keys() == out['reference'].keys()
+        for key, value in out['reference'].items():
+            assert torch.equal(out['resumed'][key], value), key

@@ -13,15 +13,22 @@ the plugin's configs; the plugin's tools use it for every config):
   version; ``trust_checkpoint=True`` in the config (``--trust-checkpoint``
   of the tools) reads a trusted file with the full pickle instead;
 - checkpoints are written weights-only (:func:`to_weights_only`, after
-  every hook's ``before_save_checkpoint``) and turned back on load.
+  every hook's ``before_save_checkpoint``) and turned back on load;
+- in a distributed run, every rank's RNG state goes into the checkpoint
+  (``meta['rng_state']``, a list by rank), so that each rank of a resumed
+  run continues its own random stream (``MonoDGPMidEpochResumeHook``).
+  mmengine's ``save_checkpoint`` runs on rank 0 only; every rank calls it,
+  so the states are gathered there first.
 
 Remote checkpoints (``scheme://``) still go through mmengine's loaders.
 """
 import copy
+import inspect
 import os.path as osp
 from typing import Callable, Union
 
 from mmdet3d.registry import RUNNERS
+from mmengine.dist import all_gather_object, get_world_size
 from mmengine.model import is_model_wrapper
 from mmengine.runner import Runner
 from mmengine.runner.checkpoint import (_load_checkpoint,
@@ -29,6 +36,7 @@ from mmengine.runner.checkpoint import (_load_checkpoint,
 
 from .checkpoint_loader import (from_weights_only, load_checkpoint_file,
                                 to_weights_only)
+from .rng_state import RNG_KEY, get_rng_state
 
 __all__ = ['MonoDGPRunner', 'describe_checkpoint']
 
@@ -117,6 +125,18 @@ class MonoDGPRunner(Runner):
         self.checkpoint_provenance = describe_checkpoint(checkpoint, filename)
         self.logger.info(f'Load checkpoint from {self.checkpoint_provenance}')
         return checkpoint
+
+    def save_checkpoint(self, *args, **kwargs) -> None:
+        """mmengine's ``save_checkpoint`` (same arguments; rank 0 writes),
+        with every rank's RNG state in ``meta`` when distributed."""
+        if get_world_size() > 1:
+            call = inspect.signature(Runner.save_checkpoint).bind(
+                self, *args, **kwargs)
+            meta = dict(call.arguments.get('meta') or {})
+            meta[RNG_KEY] = all_gather_object(get_rng_state())
+            call.arguments['meta'] = meta
+            args, kwargs = call.args[1:], call.kwargs
+        super().save_checkpoint(*args, **kwargs)
 
     def call_hook(self, fn_name: str, **kwargs) -> None:
         """Call the hooks; a checkpoint about to be saved is then made

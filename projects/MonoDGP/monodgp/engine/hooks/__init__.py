@@ -4,16 +4,15 @@ foreign checkpoints) and the conv + batch-norm folding of testing."""
 from .checkpoint_match_hook import MonoDGPCheckpointMatchHook
 from .fuse_conv_bn_hook import MonoDGPFuseConvBNHook
 from .interrupt_checkpoint_hook import (MonoDGPInterruptCheckpointHook,
-                                        worker_init_ignoring_sigint)
-from .mid_epoch_resume_hook import (MonoDGPMidEpochResumeHook, get_rng_state,
-                                    set_rng_state)
+                                        worker_init_ignoring_signals)
+from .mid_epoch_resume_hook import MonoDGPMidEpochResumeHook
 from .nonfinite_loss_hook import (NonFiniteLossError, MonoDGPNonFiniteLossHook,
                                   nonfinite_terms)
 
 __all__ = [
     'MonoDGPCheckpointMatchHook', 'MonoDGPFuseConvBNHook',
     'MonoDGPInterruptCheckpointHook',
-    'worker_init_ignoring_sigint', 'MonoDGPMidEpochResumeHook',
-    'get_rng_state', 'set_rng_state', 'NonFiniteLossError',
+    'worker_init_ignoring_signals', 'MonoDGPMidEpochResumeHook',
+    'NonFiniteLossError',
     'MonoDGPNonFiniteLossHook', 'nonfinite_terms'
 ]

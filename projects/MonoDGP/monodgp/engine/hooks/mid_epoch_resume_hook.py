@@ -10,55 +10,30 @@ order shifts) and the global RNG restarts from the config seed.
 RNG is not restored either.
 
 :class:`MonoDGPMidEpochResumeHook` saves the RNG states (python, numpy, torch,
-cuda) in every checkpoint and, after a mid-epoch resume, makes the train
-sampler (``MonoDGPResumableSampler``, which can skip the first samples of its
-next pass) skip the consumed samples and restores the RNG right when the first
-resumed batch is drawn. With ``num_workers=0`` the resumed run is then
-step-for-step the uninterrupted one; with workers the data order is still
-exact, worker-side augmentation randomness is not. Batch samplers that regroup
-indices (e.g. aspect-ratio grouping) are not covered: skipping samples is only
-equal to skipping batches with the default ``BatchSampler``.
+cuda; ``rng_state.py``; every rank's in a distributed run of
+``MonoDGPRunner``) in every checkpoint and, after a mid-epoch resume, makes
+the train sampler (``MonoDGPResumableSampler``, which can skip the first
+samples of its next pass) skip the consumed samples and restores the RNG
+right when the first resumed batch is drawn. With ``num_workers=0`` the
+resumed run is then step-for-step the uninterrupted one; with workers the
+data order is still exact, worker-side augmentation randomness is not.
+Batch samplers that regroup indices (e.g. aspect-ratio grouping) are not
+covered: skipping samples is only equal to skipping batches with the default
+``BatchSampler``.
 """
 import logging
-import random
 from functools import partial
 from typing import Optional
 
-import numpy as np
-import torch
 from mmdet3d.registry import HOOKS
 from mmengine.hooks import Hook
 from mmengine.logging import print_log
 from mmengine.runner import EpochBasedTrainLoop
 
 from ...datasets.samplers import MonoDGPResumableSampler
-from ..checkpoint_loader import from_weights_only
+from ..rng_state import RNG_KEY, get_rng_state, rank_rng_state, set_rng_state
 
-__all__ = ['MonoDGPMidEpochResumeHook', 'get_rng_state', 'set_rng_state']
-
-RNG_KEY = 'rng_state'
-
-
-def get_rng_state() -> dict:
-    """The python, numpy, torch and (if any) cuda RNG states."""
-    state = dict(
-        python=random.getstate(),
-        numpy=np.random.get_state(),
-        torch=torch.get_rng_state())
-    if torch.cuda.is_available() and torch.cuda.is_initialized():
-        state['cuda'] = torch.cuda.get_rng_state_all()
-    return state
-
-
-def set_rng_state(state: dict) -> None:
-    """Restore what :func:`get_rng_state` returned (also in the
-    weights-only form of a checkpoint)."""
-    state = from_weights_only(state)
-    random.setstate(state['python'])
-    np.random.set_state(state['numpy'])
-    torch.set_rng_state(state['torch'])
-    if 'cuda' in state and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(state['cuda'])
+__all__ = ['MonoDGPMidEpochResumeHook']
 
 
 @HOOKS.register_module()
@@ -78,13 +53,17 @@ class MonoDGPMidEpochResumeHook(Hook):
         self._restore_at_iter = False
 
     def before_save_checkpoint(self, runner, checkpoint: dict) -> None:
-        """Store the RNG states in ``checkpoint['meta']``."""
-        checkpoint.setdefault('meta', {})[RNG_KEY] = get_rng_state()
+        """Store the RNG states in ``checkpoint['meta']`` (unless the
+        runner put every rank's there)."""
+        checkpoint.setdefault('meta', {}).setdefault(RNG_KEY,
+                                                     get_rng_state())
 
     def after_load_checkpoint(self, runner, checkpoint: dict) -> None:
-        """Keep the RNG states of a checkpoint being resumed."""
+        """Keep this rank's RNG states of a checkpoint being resumed."""
         if runner._resume and isinstance(checkpoint, dict):
-            self._rng_state = checkpoint.get('meta', {}).get(RNG_KEY)
+            stored = checkpoint.get('meta', {}).get(RNG_KEY)
+            self._rng_state = None if stored is None else rank_rng_state(
+                stored)
 
     def before_train(self, runner) -> None:
         """Skip the consumed part of the resumed epoch."""

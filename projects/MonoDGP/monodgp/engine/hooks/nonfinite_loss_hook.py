@@ -120,11 +120,14 @@ class MonoDGPNonFiniteLossHook(Hook):
 
         return update_params
 
-    @staticmethod
-    def _is_finite(loss: torch.Tensor) -> bool:
-        flag = torch.as_tensor(
-            float(not torch.isfinite(loss.detach()).all()),
-            device=loss.device)
+    def _is_finite(self, loss: torch.Tensor) -> bool:
+        logged = (self._log_vars or {}).get('loss')
+        if isinstance(logged, float):  # on the host already (MonoDGP's)
+            flag = torch.tensor(float(not math.isfinite(logged)))
+        else:
+            flag = torch.as_tensor(
+                float(not torch.isfinite(loss.detach()).all()),
+                device=loss.device)
         if get_world_size() > 1:  # every rank must skip or stop together
             all_reduce(flag, op='max')
         return not bool(flag)
