@@ -206,7 +206,11 @@ def _replace_label_line(root, lineno, text):
      (4, 'Bicycle 0.00 0 1.89 330.60 176.09 355.61 213.60 1.72 0.50 1.95 '
       '-12.63 1.88 34.09 1.54', "unknown class 'Bicycle'"),
      (1, 'Car 0.00 0 -1.56 564.62 174.59 616.43 224.74 1.61 1.66 3.20 -0.69 '
-      '1.69 x25 -1.59', "could not convert string to float: 'x25'")])
+      '1.69 x25 -1.59', "could not convert string to float: 'x25'"),
+     (1, 'Car 0.00 0 -1.56 564.62 174.59 616.43 224.74 nan 1.66 3.20 -0.69 '
+      '1.69 25.0 -1.59', "non-finite number 'nan'"),
+     (2, 'Car 0.00 0 -1.56 564.62 174.59 616.43 224.74 1.61 1.66 3.20 -0.69 '
+      '1.69 -inf -1.59', "non-finite number '-inf'")])
 def test_bad_label_line(tmp_path, lineno, text, reason):
     root = _kitti_root(tmp_path)
     _replace_label_line(root, lineno, text)
@@ -214,6 +218,19 @@ def test_bad_label_line(tmp_path, lineno, text, reason):
         _convert(root)
     assert isinstance(err.value, KittiFormatError)
     assert f'{LABEL}:{lineno}: {reason}' in str(err.value)
+
+
+def test_non_finite_calib_value(tmp_path):
+    root = _kitti_root(tmp_path)
+    path = root / CALIB
+    lines = path.read_text().splitlines()
+    fields = lines[2].split()
+    fields[1] = 'inf'  # P2's focal length
+    lines[2] = ' '.join(fields)
+    path.write_text('\n'.join(lines) + '\n')
+    with pytest.raises(KittiFormatError) as err:
+        _convert(root)
+    assert f"{CALIB}:3: non-finite number 'inf'" in str(err.value)
 
 
 def test_bad_calib_line(tmp_path):
@@ -403,3 +420,13 @@ def test_cli_from_other_cwd(tmp_path):
     err = stderr_lines(proc.stderr)
     assert proc.returncode == 2 and len(err) == 1
     assert f'{LABEL}:1: expected 15 fields' in err[0]
+    # a non-finite number: the same one line, and no infos written
+    (out / 'kitti_infos_train.pkl').unlink()
+    _replace_label_line(root, 1, 'Car 0.00 0 -1.56 564.62 174.59 616.43 '
+                        '224.74 nan 1.66 3.20 -0.69 1.69 25.0 -1.59')
+    proc = _create_data(tmp_path, 'kitti', '--root-path', root, '--out-dir',
+                        out)
+    err = stderr_lines(proc.stderr)
+    assert proc.returncode == 2 and len(err) == 1, proc.stderr
+    assert f"{LABEL}:1: non-finite number 'nan'" in err[0]
+    assert not (out / 'kitti_infos_train.pkl').exists()

@@ -8,6 +8,7 @@ Label files are read by ``converters/kitti_mono.py`` (into mmdet3d's
 annotation arrays) and result lines are written by
 ``evaluation/kitti_metric.py``; both build on the helpers here.
 """
+import math
 import os.path as osp
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -81,11 +82,17 @@ def read_fields(path: str) -> List[Tuple[int, List[str]]]:
 
 
 def to_floats(fields: Sequence[str], path: str, lineno: int) -> List[float]:
-    """Fields as floats; a non-number raises naming the file and line."""
+    """Fields as floats; a non-number or a non-finite one (``nan``,
+    ``inf``, which ``float`` accepts) raises naming the file and line."""
     try:
-        return [float(v) for v in fields]
+        values = [float(v) for v in fields]
     except ValueError as e:
         raise KittiFormatError(f'{file_location(path, lineno)}: {e}') from None
+    for field, value in zip(fields, values):
+        if not math.isfinite(value):
+            raise KittiFormatError(f'{file_location(path, lineno)}: '
+                                   f'non-finite number {field!r}')
+    return values
 
 
 def _extend_matrix(mat: np.ndarray) -> np.ndarray:
