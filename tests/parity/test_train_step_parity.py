@@ -185,9 +185,9 @@ def step(official, tmp_path_factory):
     model.train()
     calls, assign = [], model.bbox_head.assign
 
-    def recorded(layer, targets, num_groups):
-        result = assign(layer, targets, num_groups)
-        calls.append(result)
+    def recorded(layers, targets, num_groups):
+        result = assign(layers, targets, num_groups)
+        calls.extend(result)
         return result
 
     model.bbox_head.assign = recorded

@@ -62,3 +62,49 @@ def test_amsgrad_and_no_grad():
     assert (opt.state[param]['max_exp_avg_sq'] >=
             opt.state[param]['exp_avg_sq']).all()
     assert torch.equal(frozen, torch.ones(3)) and frozen not in opt.state
+
+
+@torch.no_grad()
+def _official_loop(params, group, states):
+    """The official per-parameter update (its operation order), in place."""
+    beta1, beta2 = group['betas']
+    for param in params:
+        if param.grad is None:
+            continue
+        state = states.setdefault(param, dict(
+            step=0, exp_avg=torch.zeros_like(param),
+            exp_avg_sq=torch.zeros_like(param)))
+        state['step'] += 1
+        exp_avg, exp_avg_sq = state['exp_avg'], state['exp_avg_sq']
+        exp_avg.mul_(beta1).add_(param.grad, alpha=1 - beta1)
+        exp_avg_sq.mul_(beta2).addcmul_(param.grad, param.grad,
+                                        value=1 - beta2)
+        denom = exp_avg_sq.sqrt().add_(group['eps'])
+        step_size = group['lr'] * math.sqrt(1 - beta2**state['step']) / (
+            1 - beta1**state['step'])
+        update = param.mul(group['weight_decay']).addcdiv_(exp_avg, denom)
+        param.add_(update, alpha=-step_size)
+
+
+def test_multi_tensor_step_equals_the_official_loop_bitwise():
+    """float32 parameters of several shapes; one without a gradient in
+    some steps (so the group's parameters are at different steps)."""
+    gen = torch.Generator().manual_seed(0)
+    shapes = [(64, 32), (32, ), (3, 3, 8, 8), (1, ), (257, )]
+    ours = [torch.nn.Parameter(torch.randn(s, generator=gen))
+            for s in shapes]
+    loop = [torch.nn.Parameter(p.detach().clone()) for p in ours]
+    opt = MonoDGPAdamW(ours, lr=LR, weight_decay=WD, eps=EPS)
+    group, states = dict(lr=LR, betas=BETAS, eps=EPS, weight_decay=WD), {}
+    for step in range(6):
+        for i, (a, b) in enumerate(zip(ours, loop)):
+            if i == 3 and step % 2:
+                a.grad = b.grad = None
+                continue
+            grad = torch.randn(a.shape, generator=gen) * 10**-(step % 4)
+            a.grad, b.grad = grad.clone(), grad.clone()
+        opt.step()
+        _official_loop(loop, group, states)
+        for a, b in zip(ours, loop):
+            assert torch.equal(a, b)
+    assert opt.state[ours[3]]['step'] == 3 and opt.state[ours[0]]['step'] == 6

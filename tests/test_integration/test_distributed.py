@@ -76,7 +76,7 @@ def _train(model, optim_wrapper, indices):
     history = []
     for _ in range(STEPS):
         log_vars = model.train_step(_data(indices), optim_wrapper)
-        history.append({k: v.item() for k, v in log_vars.items()})
+        history.append({k: float(v) for k, v in log_vars.items()})
     return history
 
 

@@ -6,17 +6,21 @@ fake CUDA device (``fake_cuda_utils``), so that a CPU tensor meeting a
 CUDA one fails here rather than on the first GPU that runs it. The bf16
 runs trace the bf16 code path's devices; its autocast itself needs CUDA
 and is off here (``tools/gpu_check.py`` checks it on a GPU)."""
+import os.path as osp
+
 import pytest
 import torch
 from mmdet3d.registry import MODELS
 from mmengine.config import Config
 
 from fake_cuda_utils import (CUDA, DeviceMismatchError, FakeCudaMode,
-                             device_of, tag, to_fake_cuda)
+                             device_of, needs_indexing_modes, tag,
+                             to_fake_cuda)
 from model_utils import make_sample, set_scope
 
 DEFAULT = 'projects/MonoDGP/configs/monodgp_kitti.py'
 TINY = (64, 128)
+pytestmark = needs_indexing_modes
 #: the one place the model leaves the device: the Hungarian solver (scipy)
 CPU_STEPS = ('group_hungarian_assigner.py', )
 
@@ -66,6 +70,43 @@ def test_training_step_stays_on_the_device(model, precision):
     moments = [t for state in optimizer.state.values()
                for t in state.values() if torch.is_tensor(t) and t.dim()]
     assert moments and all(device_of(t) == 'cuda' for t in moments)
+
+
+#: CPU code that runs here only because the fake CUDA tensors are CPU ones:
+#: on a GPU mmcv's deformable-attention kernel samples instead
+CPU_ONLY_CODE = ('sparse_deformable_sampling.py', 'atlas_deformable_sampling')
+#: every wait of the host for the device in a training step: one copy of
+#: all decoder layers' cost matrices to the Hungarian solver, one of the
+#: logged loss values
+HOST_SYNCS_PER_STEP = [
+    'cpu at group_hungarian_assigner.py', 'tolist at monodgp.py'
+]
+
+
+def test_training_step_waits_for_the_device_twice(model):
+    """mmengine's ``train_step`` (preprocessor, loss, ``parse_losses``,
+    backward, optimizer step) of the default config: the host reads the
+    device only where :data:`HOST_SYNCS_PER_STEP` says."""
+    from mmengine.optim import OptimWrapper
+
+    from projects.MonoDGP.monodgp.engine import MonoDGPAdamW
+    model.train_precision = 'fp32'
+    model.train()
+    wrapper = OptimWrapper(
+        MonoDGPAdamW(model.parameters(), lr=1e-4, weight_decay=1e-4))
+    with FakeCudaMode() as mode:
+        log_vars = model.train_step(raw_batch(num_gts=(3, 2)), wrapper)
+    assert len(log_vars) == 36
+    syncs = [where for where in mode.host_syncs
+             if not any(code in where for code in CPU_ONLY_CODE)]
+    assert sorted(map(_op_and_file, syncs)) == sorted(
+        HOST_SYNCS_PER_STEP), syncs
+
+
+def _op_and_file(where):
+    """``'tolist at /x/monodgp.py:12 (f)'`` -> ``'tolist at monodgp.py'``."""
+    op, _, place = where.partition(' at ')
+    return f"{op} at {osp.basename(place.split(':')[0])}"
 
 
 @pytest.mark.parametrize('precision', ['fp32', 'bf16'])

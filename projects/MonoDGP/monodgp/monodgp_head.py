@@ -18,6 +18,7 @@ from mmdet.models.utils import multi_apply
 from mmdet.utils import reduce_mean
 from mmdet3d.registry import MODELS, TASK_UTILS
 from mmdet3d.structures import CameraInstance3DBoxes
+from mmengine.dist import get_world_size
 from mmengine.model import BaseModule
 from mmengine.structures import InstanceData
 from torch import Tensor, nn
@@ -340,33 +341,30 @@ class MonoDGPHead(BaseModule):
         """Losses of every layer of both decoders, depth map and region.
 
         The normaliser is ``num_gts * num_groups`` (training) summed over
-        the batch and averaged over processes, at least 1.
+        the batch and averaged over processes, at least 1. Every layer is
+        matched first, with one copy of all cost matrices to the host.
         """
         num_groups = self.num_groups if self.training else 1
         num_gts = sum(len(t['labels']) for t in targets) * num_groups
-        avg_factor = reduce_mean(outs['box6d'].new_tensor(num_gts))
-        avg_factor = max(avg_factor.item(), 1.)
-        losses = {}
+        avg_factor = self.loss_normaliser(num_gts, outs['box6d'])
+        keys_3d = ('cls_scores', 'box6d', 'size_3d', 'heading', 'depth')
         num_3d = len(outs['box6d'])
-        for lvl in range(num_3d):
-            prefix = '' if lvl == num_3d - 1 else f'd{lvl}.'
-            layer = {key: outs[key][lvl] for key in
-                     ('cls_scores', 'box6d', 'size_3d', 'heading', 'depth')}
+        layers = [(('' if lvl == num_3d - 1 else f'd{lvl}.'),
+                   {key: outs[key][lvl] for key in keys_3d})
+                  for lvl in range(num_3d)]
+        if outs['cls_scores_2d'] is not None:
+            layers += [(f'd2d{lvl}.', dict(cls_scores=outs['cls_scores_2d'][
+                lvl], box6d=outs['box6d_2d'][lvl]))
+                       for lvl in range(len(outs['box6d_2d']))]
+        matches = self.assign([layer for _, layer in layers], targets,
+                              num_groups)
+        losses = {}
+        for (prefix, layer), match in zip(layers, matches):
             losses.update({
                 prefix + k: v
                 for k, v in self.loss_by_feat_single(
-                    layer, targets, num_groups, avg_factor).items()
+                    layer, targets, match, avg_factor).items()
             })
-        if outs['cls_scores_2d'] is not None:
-            for lvl in range(len(outs['box6d_2d'])):
-                layer = dict(
-                    cls_scores=outs['cls_scores_2d'][lvl],
-                    box6d=outs['box6d_2d'][lvl])
-                losses.update({
-                    f'd2d{lvl}.{k}': v
-                    for k, v in self.loss_by_feat_single(
-                        layer, targets, num_groups, avg_factor).items()
-                })
         if self.loss_depth_map is not None:
             losses['loss_depth_map'] = self.loss_depth_map(
                 depth_logits, [t['bboxes'] for t in targets],
@@ -379,43 +377,69 @@ class MonoDGPHead(BaseModule):
             losses['loss_region'] = self.loss_region(region_probs, gt_mask)
         return losses
 
-    def assign(self, layer: dict, targets: List[dict],
-               num_groups: int) -> Tuple[Tensor, Tensor, Tensor]:
-        """Match one layer's queries to the ground truth, per image.
+    @staticmethod
+    def loss_normaliser(num_gts: int, like: Tensor) -> float:
+        """``num_gts`` averaged over the processes, at least 1 (a Python
+        number, as the official code's; the average needs a collective,
+        and so a wait for the device, only in a distributed run)."""
+        if get_world_size() > 1:
+            num_gts = reduce_mean(like.new_tensor(num_gts)).item()
+        return max(float(num_gts), 1.)
+
+    def assign(self, layers: List[dict], targets: List[dict],
+               num_groups: int) -> List[Tuple[Tensor, Tensor, Tensor]]:
+        """Match every layer's queries to the ground truth, per image, with
+        one :meth:`MonoDGPGroupHungarianAssigner.match` call.
+
+        Args:
+            layers (list[dict]): ``cls_scores`` (bs, num_queries,
+                num_classes) and ``box6d`` (bs, num_queries, 6) of each
+                decoder layer.
+            targets (list[dict]): From :meth:`get_targets`.
+            num_groups (int): Query groups.
 
         Returns:
-            tuple[Tensor]: batch index, query index and (batch-wide) target
-            index of every positive, each (num_pos, ).
+            list[tuple[Tensor]]: Per layer, the batch index, query index
+            and (batch-wide) target index of every positive, each
+            (num_pos, ), in batch then query order.
         """
         if self.assigner is None:
             raise RuntimeError(
                 'MonoDGPHead was built without train_cfg (for inference, as '
                 "mmdet3d's init_model does): it cannot compute losses")
-        batch_idx, query_idx, target_idx = [], [], []
-        offset = 0
-        for i, target in enumerate(targets):
-            box6d = layer['box6d'][i].detach()
-            pred = InstanceData(
-                scores=layer['cls_scores'][i].detach(),
-                bboxes=self.bbox_coder.box6d_to_xyxy(box6d),
-                centers=box6d[:, :2],
-                sides=box6d[:, 2:])
-            gt = InstanceData(
+        gts = [
+            InstanceData(
                 labels=target['labels'],
                 bboxes=self.bbox_coder.box6d_to_xyxy(target['box6d']),
                 centers=target['box6d'][:, :2],
-                sides=target['box6d'][:, 2:])
-            result = self.assigner.assign(pred, gt, num_groups=num_groups)
-            pos = torch.nonzero(result.gt_inds > 0, as_tuple=True)[0]
-            batch_idx.append(torch.full_like(pos, i))
-            query_idx.append(pos)
-            target_idx.append(result.gt_inds[pos] - 1 + offset)
-            offset += len(target['labels'])
-        return (torch.cat(batch_idx), torch.cat(query_idx),
-                torch.cat(target_idx))
+                sides=target['box6d'][:, 2:]) for target in targets
+        ]
+        pairs = []
+        for layer in layers:
+            for i, gt in enumerate(gts):
+                box6d = layer['box6d'][i].detach()
+                pairs.append((InstanceData(
+                    scores=layer['cls_scores'][i].detach(),
+                    bboxes=self.bbox_coder.box6d_to_xyxy(box6d),
+                    centers=box6d[:, :2],
+                    sides=box6d[:, 2:]), gt))
+        matched = self.assigner.match(pairs, num_groups)
+        offsets = [0]
+        for target in targets[:-1]:
+            offsets.append(offsets[-1] + len(target['labels']))
+        out = []
+        for start in range(0, len(matched), len(targets)):
+            per_image = matched[start:start + len(targets)]
+            out.append((torch.cat([
+                torch.full_like(query, i)
+                for i, (query, _) in enumerate(per_image)
+            ]), torch.cat([query for query, _ in per_image]), torch.cat([
+                gt + offset for (_, gt), offset in zip(per_image, offsets)
+            ])))
+        return out
 
     def loss_by_feat_single(self, layer: dict, targets: List[dict],
-                            num_groups: int,
+                            match: Tuple[Tensor, Tensor, Tensor],
                             avg_factor: float) -> Dict[str, Tensor]:
         """Losses of one decoder layer.
 
@@ -424,7 +448,8 @@ class MonoDGPHead(BaseModule):
                 ``box6d`` (bs, num_queries, 6) and, for 3D layers,
                 ``size_3d``, ``heading``, ``depth``.
             targets (list[dict]): From :meth:`get_targets`.
-            num_groups (int): Query groups for the assignment.
+            match (tuple[Tensor]): The layer's batch, query and target
+                indices of :meth:`assign`.
             avg_factor (float): Normaliser.
 
         Returns:
@@ -432,8 +457,7 @@ class MonoDGPHead(BaseModule):
             ``loss_center`` and, for 3D layers, ``loss_dim``,
             ``loss_heading``, ``loss_depth``.
         """
-        batch_idx, query_idx, target_idx = self.assign(
-            layer, targets, num_groups)
+        batch_idx, query_idx, target_idx = match
         gt = {
             key: torch.cat([t[key] for t in targets])[target_idx]
             for key in targets[0]

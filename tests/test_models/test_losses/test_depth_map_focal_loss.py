@@ -26,3 +26,43 @@ def test_depth_map_focal_loss_hand_example():
                                           [torch.tensor([10.])])
     assert fg.tolist() == [[[True, False], [True, False]]]
     assert depth_map[0, :, 0].tolist() == [10., 10.]
+
+
+def _painted_by_slicing(shape, bboxes, depths):
+    """The target map as the official code paints it: box by box, far to
+    near, with tensor slicing (a negative corner counts from the end)."""
+    _, height, width = shape
+    depth_map = torch.zeros(shape)
+    fg_mask = torch.zeros(shape, dtype=torch.bool)
+    for i, (boxes, depth) in enumerate(zip(bboxes, depths)):
+        boxes = boxes * boxes.new_tensor([width, height, width, height])
+        corners = torch.cat([boxes[:, :2].floor(), boxes[:, 2:].ceil()], 1)
+        order = torch.argsort(depth, descending=True)
+        for box, value in zip(corners.long()[order], depth[order]):
+            x1, y1, x2, y2 = box.tolist()
+            depth_map[i, y1:y2, x1:x2] = value
+            fg_mask[i, y1:y2, x1:x2] = True
+    return depth_map, fg_mask
+
+
+def test_targets_equal_box_by_box_painting():
+    """The targets are built without reading a box on the host; they equal
+    the painting loop on boxes inside, across and outside the map (also
+    left of it: slicing wraps negative corners), empty images, overlaps
+    and equal depths."""
+    loss_fn = MODELS.build(dict(type='MonoDGPDepthMapFocalLoss'))
+    gen = torch.Generator().manual_seed(0)
+    shape = (3, 24, 80)
+    for _ in range(100):
+        bboxes, depths = [], []
+        for _ in range(shape[0]):
+            num = int(torch.randint(0, 8, (1, ), generator=gen))
+            corner = torch.rand(num, 2, generator=gen) * 1.4 - 0.2
+            size = torch.rand(num, 2, generator=gen) * 0.6 - 0.1
+            bboxes.append(torch.cat([corner, corner + size], 1))
+            depths.append(
+                torch.randint(1, 6, (num, ), generator=gen).float() * 7.5)
+        want_map, want_mask = _painted_by_slicing(shape, bboxes, depths)
+        got_map, got_mask = loss_fn.build_targets(shape, bboxes, depths)
+        assert torch.equal(got_mask, want_mask)
+        assert torch.equal(got_map, want_map)

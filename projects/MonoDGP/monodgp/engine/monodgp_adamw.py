@@ -19,7 +19,7 @@ order (so that float rounding agrees too). ``amsgrad`` is supported as in
 the official class.
 """
 import math
-from typing import Callable, Iterable, Optional, Tuple
+from typing import Callable, Iterable, List, Optional, Tuple
 
 import torch
 from mmdet3d.registry import OPTIMIZERS
@@ -66,6 +66,12 @@ class MonoDGPAdamW(Optimizer):
     def step(self, closure: Optional[Callable] = None):
         """One update of every parameter that has a gradient.
 
+        The parameters of a group that are at the same step are updated
+        together by multi-tensor (``torch._foreach_*``) operations: the
+        same element-wise operations in the same order as the official
+        per-parameter loop, a few kernel launches per group instead of a
+        dozen per parameter.
+
         Args:
             closure (callable, optional): Re-evaluates the model and
                 returns the loss.
@@ -78,20 +84,22 @@ class MonoDGPAdamW(Optimizer):
             with torch.enable_grad():
                 loss = closure()
         for group in self.param_groups:
-            beta1, beta2 = group['betas']
+            by_step = {}
             for param in group['params']:
                 if param.grad is None:
                     continue
                 if param.grad.is_sparse:
                     raise RuntimeError('MonoDGPAdamW does not support '
                                        'sparse gradients')
-                self._update(param, group, beta1, beta2)
+                state = self._state_of(param, group)
+                state['step'] += 1
+                by_step.setdefault(state['step'], []).append(param)
+            for step, params in by_step.items():
+                self._update(params, group, step)
         return loss
 
-    def _update(self, param: torch.Tensor, group: dict, beta1: float,
-                beta2: float) -> None:
-        """The official update of one parameter."""
-        grad = param.grad
+    def _state_of(self, param: torch.Tensor, group: dict) -> dict:
+        """The moments of ``param``, made at its first step."""
         state = self.state[param]
         if not state:
             state['step'] = 0
@@ -99,19 +107,31 @@ class MonoDGPAdamW(Optimizer):
             state['exp_avg_sq'] = torch.zeros_like(param)
             if group['amsgrad']:
                 state['max_exp_avg_sq'] = torch.zeros_like(param)
-        exp_avg, exp_avg_sq = state['exp_avg'], state['exp_avg_sq']
-        state['step'] += 1
-        exp_avg.mul_(beta1).add_(grad, alpha=1 - beta1)
-        exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+        return state
+
+    def _update(self, params: List[torch.Tensor], group: dict,
+                step: int) -> None:
+        """The official update of ``params``, all at ``step``."""
+        beta1, beta2 = group['betas']
+        grads = [p.grad for p in params]
+        states = [self.state[p] for p in params]
+        exp_avgs = [s['exp_avg'] for s in states]
+        exp_avg_sqs = [s['exp_avg_sq'] for s in states]
+        torch._foreach_mul_(exp_avgs, beta1)
+        torch._foreach_add_(exp_avgs, grads, alpha=1 - beta1)
+        torch._foreach_mul_(exp_avg_sqs, beta2)
+        torch._foreach_addcmul_(exp_avg_sqs, grads, grads, value=1 - beta2)
         if group['amsgrad']:
-            torch.maximum(state['max_exp_avg_sq'], exp_avg_sq,
-                          out=state['max_exp_avg_sq'])
-            denom = state['max_exp_avg_sq'].sqrt().add_(group['eps'])
+            max_sqs = [s['max_exp_avg_sq'] for s in states]
+            torch._foreach_maximum_(max_sqs, exp_avg_sqs)
+            denom = torch._foreach_sqrt(max_sqs)
         else:
-            denom = exp_avg_sq.sqrt().add_(group['eps'])
-        bias_correction1 = 1 - beta1**state['step']
-        bias_correction2 = 1 - beta2**state['step']
+            denom = torch._foreach_sqrt(exp_avg_sqs)
+        torch._foreach_add_(denom, group['eps'])
+        bias_correction1 = 1 - beta1**step
+        bias_correction2 = 1 - beta2**step
         step_size = group['lr'] * math.sqrt(bias_correction2) / \
             bias_correction1
-        update = param.mul(group['weight_decay']).addcdiv_(exp_avg, denom)
-        param.add_(update, alpha=-step_size)
+        update = torch._foreach_mul(params, group['weight_decay'])
+        torch._foreach_addcdiv_(update, exp_avgs, denom)
+        torch._foreach_add_(params, update, alpha=-step_size)

@@ -257,8 +257,9 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
             query, value = query.transpose(0, 1), value.transpose(0, 1)
         bs, num_queries, _ = query.shape
         num_keys = value.shape[1]
-        assert int((spatial_shapes[:, 0] * spatial_shapes[:, 1]).sum()) \
-            == num_keys, 'spatial_shapes do not add up to the value length'
+        if not spatial_shapes.is_cuda:  # free on the host only
+            assert int((spatial_shapes[:, 0] * spatial_shapes[:, 1]).sum()) \
+                == num_keys, 'spatial_shapes do not add up to the value length'
         value = self.project_value(value, key_padding_mask)
         logits = self.attention_weights(query).view(
             bs, num_queries, self.num_heads,

@@ -1,6 +1,6 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """Foreground depth-map loss of MonoDETR / MonoDGP (CaDDN's DDN loss)."""
-from typing import List
+from typing import List, Tuple
 
 import torch
 from mmdet3d.registry import MODELS
@@ -9,6 +9,29 @@ from torch import Tensor, nn
 from ..depth_bins import lid_bin_indices
 
 __all__ = ['MonoDGPDepthMapFocalLoss']
+
+
+def _slice_bounds(start: Tensor, stop: Tensor,
+                  size: int) -> Tuple[Tensor, Tensor]:
+    """What ``range(size)[start:stop]`` keeps, as [lo, hi) per element
+    (a negative bound counts from the end, then both are clipped), so that
+    the mask below paints what tensor slicing would."""
+    lo = torch.where(start < 0, start + size, start).clamp(0, size)
+    hi = torch.where(stop < 0, stop + size, stop).clamp(0, size)
+    return lo, hi
+
+
+def _in_slices(corners: Tensor, height: int, width: int) -> Tensor:
+    """(n, height, width) bool: the pixels of ``map[y1:y2, x1:x2]`` for
+    each integer (x1, y1, x2, y2) of ``corners`` (n, 4), without reading
+    the corners on the host."""
+    x1, x2 = _slice_bounds(corners[:, 0], corners[:, 2], width)
+    y1, y2 = _slice_bounds(corners[:, 1], corners[:, 3], height)
+    cols = torch.arange(width, device=corners.device)
+    rows = torch.arange(height, device=corners.device)
+    in_x = (cols >= x1[:, None]) & (cols < x2[:, None])
+    in_y = (rows >= y1[:, None]) & (rows < y2[:, None])
+    return in_y[:, :, None] & in_x[:, None, :]
 
 
 @MODELS.register_module()
@@ -71,17 +94,20 @@ class MonoDGPDepthMapFocalLoss(nn.Module):
             foreground mask of the same shape.
         """
         _, height, width = shape
-        depth_map = bboxes[0].new_zeros(shape)
-        fg_mask = torch.zeros(shape, dtype=torch.bool, device=depth_map.device)
-        for i, (boxes, depth) in enumerate(zip(bboxes, depths)):
+        maps, masks = [], []
+        for boxes, depth in zip(bboxes, depths):
             boxes = boxes * boxes.new_tensor([width, height, width, height])
             corners = torch.cat([boxes[:, :2].floor(), boxes[:, 2:].ceil()], 1)
-            order = torch.argsort(depth, descending=True)
-            for box, value in zip(corners.long()[order], depth[order]):
-                x1, y1, x2, y2 = box.tolist()
-                depth_map[i, y1:y2, x1:x2] = value
-                fg_mask[i, y1:y2, x1:x2] = True
-        return depth_map, fg_mask
+            inside = _in_slices(corners.long(), height, width)
+            # painted far to near: where boxes overlap, the nearest wins
+            painted = torch.where(inside, depth[:, None, None],
+                                  depth.new_tensor(float('inf')))
+            value = painted.min(0).values if len(depth) else \
+                painted.new_zeros((height, width))
+            mask = inside.any(0)
+            maps.append(torch.where(mask, value, value.new_zeros(())))
+            masks.append(mask)
+        return torch.stack(maps), torch.stack(masks)
 
     def forward(self, depth_logits: Tensor, bboxes: List[Tensor],
                 depths: List[Tensor]) -> Tensor:
