@@ -4,14 +4,20 @@
 
 fail() { echo "$tag error: $*" >&2; exit 1; }
 
-# require_python PY: PY runs and is at least pyproject.toml's requires-python (read there only).
+# require_python PY: PY runs and is within pyproject.toml's requires-python, ">=A.B,<C.D" (read
+# there only).
 require_python() {
-  local want have
-  want=$(sed -n 's/^requires-python *= *">= *\([0-9.]*\)".*/\1/p' pyproject.toml)
+  local range low high have
+  range=$(sed -n 's/^requires-python *= *"\(.*\)".*/\1/p' pyproject.toml)
+  low=$(sed -n 's/.*>= *\([0-9.]*\).*/\1/p' <<<"$range")
+  high=$(sed -n 's/.*< *\([0-9.]*\).*/\1/p' <<<"$range")
   have=$("$1" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null) ||
-    fail "no Python '$1': install Python $want+ or set PYTHON to one"
-  if (( ${have%.*} < ${want%.*} || (${have%.*} == ${want%.*} && ${have#*.} < ${want#*.}) )); then
-    fail "Python $have ($(command -v "$1")) is too old: this project needs Python $want+; install one or set PYTHON to it"
+    fail "no Python '$1': install Python $range or set PYTHON to one"
+  if (( ${have%.*} < ${low%.*} || (${have%.*} == ${low%.*} && ${have#*.} < ${low#*.}) )); then
+    fail "Python $have ($(command -v "$1")) is too old: this project needs Python $range; install one or set PYTHON to it"
+  fi
+  if (( ${have%.*} > ${high%.*} || (${have%.*} == ${high%.*} && ${have#*.} >= ${high#*.}) )); then
+    fail "Python $have ($(command -v "$1")) is too new: this project needs Python $range (numpy 1.26 has no wheels for it); install one or set PYTHON to it"
   fi
 }
 

@@ -37,7 +37,8 @@ TOOL_GROUPS = {'analysis_tools', 'dataset_converters', 'model_converters',
                'deployment', 'misc'}
 TOP_LEVEL_TOOLS = {'train.py', 'test.py', 'dist_train.sh', 'dist_test.sh',
                    'create_data.py', 'infer.py', 'demo.py', 'install.sh',
-                   'run.sh', 'prerequisites.sh'}
+                   'run.sh', 'prerequisites.sh', 'check_environment.py',
+                   'build_wheelhouse.sh'}
 
 
 def python_files():

@@ -1,108 +1,116 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""One short check of MonoDGP on a CUDA GPU (the project never needs one).
+"""Check a CUDA GPU before training MonoDGP on it (the project never needs
+one); exit status 1 when any check fails.
 
-    python tools/misc/gpu_check.py [--config CFG] [--shape 384 1280]
-        [--train-iters 5] [--runs 50] [--warmup 10] [--json PATH]
+    python tools/misc/gpu_check.py [--config CFG] [--json PATH]
+        [--checks NAME ...] [--device {cuda,cpu}]
 
-1. mmcv's compiled deformable-attention kernel is used on CUDA (calls of
-   ``MultiScaleDeformableAttnFunction`` are counted), not the fallback;
-2. CPU and CUDA give the same network outputs for the same weights and
-   image (max absolute and relative difference per output);
-3. a few training iterations on CUDA with random ground truth run and
-   give finite losses;
-4. inference latency at batch 1, synchronised, median of ``--runs`` after
-   ``--warmup``.
+Checks (``projects/MonoDGP/benchmarks/gpu_checks.py``, each with its figure
+and bound): environment (torch, CUDA, mmcv's ops and this GPU's
+architecture); mmcv's CUDA deformable-attention kernel against the CPU
+samplers (forward and gradients, TF32 off, points outside the maps); the
+whole model on CPU and CUDA with the same weights (raw outputs, the 35
+loss terms, matches, per-module gradient norms); 5 training steps each of
+fp32, fp16 AMP and bf16 AMP (finite, loss scale above 1); one batch
+overfitted (loss halved in 100 iterations); step time, images/s and peak
+memory per precision at batch 8 x 384x1280, and batch-1 latency; a
+single-process NCCL DDP for 3 steps; numba's CUDA IoU against the CPU
+port; a weights-only save and resume on the GPU. Random weights
+(pretrained off), synthetic batches. About a few minutes on one H100-class
+GPU once the environment exists (not yet run on one: README, Status).
 
-Random weights (pretrained off) and the synthetic batches of
-``tools/analysis_tools/benchmark.py`` (``projects.MonoDGP.monodgp.analysis``).
-Prints a table with the card; ``--device cpu`` runs the same steps on CPU
-only (to test this script without a GPU). ``CFG`` defaults to
-``projects/MonoDGP/configs/monodgp_kitti.py``.
+``--device cpu`` runs the same checks against CPU stand-ins (to test this
+tool without a GPU); ``--plant`` plants an error to show that a check
+fails. Prints a table; ``--json`` writes the report (``checks``: ``name``,
+``passed``, ``figure``, ``bound``, ``note``).
 """
 import argparse
+import dataclasses
 import json
 import os.path as osp
-import statistics
 import sys
+import time
 
 import torch
 
 sys.path.insert(0, osp.dirname(osp.dirname(osp.dirname(osp.abspath(
     __file__)))))
 
-from projects.MonoDGP.monodgp.analysis.benchmark import (  # noqa: E402
-    BenchmarkSettings, environment, measure_latency)
-from projects.MonoDGP.monodgp.analysis.device_check import (  # noqa: E402
-    compare_outputs, train_iterations)
-from projects.MonoDGP.monodgp.analysis.model_calls import (  # noqa: E402
-    build_model, load_config)
+from projects.MonoDGP.benchmarks.gpu_checks import (  # noqa: E402
+    CHECKS, PLANTS, CheckSettings, run_checks)
+from projects.MonoDGP.monodgp.analysis.model_calls import \
+    load_config  # noqa: E402
 
 DEFAULT_CONFIG = 'projects/MonoDGP/configs/monodgp_kitti.py'
-EXIT_NO_CUDA = 2
+EXIT_FAILED, EXIT_NO_CUDA = 1, 2
 
 
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--config', default=DEFAULT_CONFIG)
-    parser.add_argument('--device', default='cuda', choices=('cuda', 'cpu'))
+    parser.add_argument('--config', default=DEFAULT_CONFIG,
+                        help='model config (default: %(default)s)')
+    parser.add_argument('--device', default='cuda', choices=('cuda', 'cpu'),
+                        help='cpu: the same checks with CPU stand-ins')
+    parser.add_argument('--checks', nargs='+', choices=tuple(CHECKS),
+                        default=tuple(CHECKS), metavar='NAME',
+                        help='the checks to run (default: all of '
+                        f'{", ".join(CHECKS)})')
     parser.add_argument('--shape', nargs=2, type=int, default=(384, 1280),
-                        metavar=('H', 'W'))
-    parser.add_argument('--train-iters', type=int, default=5)
-    parser.add_argument('--train-batch', type=int, default=2)
-    parser.add_argument('--runs', type=int, default=50)
-    parser.add_argument('--warmup', type=int, default=10)
-    parser.add_argument('--json', default=None)
-    parser.add_argument('--cfg-options', nargs='+', default=())
+                        metavar=('H', 'W'),
+                        help='input of the model and overfit checks')
+    parser.add_argument('--bench-shape', nargs=2, type=int,
+                        default=(384, 1280), metavar=('H', 'W'),
+                        help='input of the speed rows')
+    parser.add_argument('--bench-batch', type=int, default=8,
+                        help='batch of the training speed rows')
+    parser.add_argument('--steps', type=int, default=5,
+                        help='training steps per precision')
+    parser.add_argument('--overfit-iters', type=int, default=100,
+                        help='iterations of the one-batch overfit')
+    parser.add_argument('--runs', type=int, default=10,
+                        help='timed runs of each speed row')
+    parser.add_argument('--plant', choices=PLANTS,
+                        help='plant an error (to show that a check fails)')
+    parser.add_argument('--json', help='write the report to this file')
+    parser.add_argument('--cfg-options', nargs='+', default=(),
+                        metavar='KEY=VALUE',
+                        help='override config settings')
     return parser.parse_args(argv)
 
 
-def benchmark_settings(args) -> BenchmarkSettings:
-    """The latency measurement of ``args``, at batch 1."""
-    return BenchmarkSettings(
-        batch=1, shape=tuple(args.shape), device=args.device, seed=0,
-        runs=args.runs, warmup=args.warmup, cfg_options=args.cfg_options)
-
-
-def main(argv=None) -> dict:
+def main(argv=None) -> int:
     args = parse_args(argv)
     if args.device == 'cuda' and not torch.cuda.is_available():
         print('gpu_check: no CUDA device visible to torch '
               f'{torch.__version__}; nothing checked', file=sys.stderr)
-        sys.exit(EXIT_NO_CUDA)
-    shape = tuple(args.shape)
-    cfg = load_config(args.config, args.cfg_options)
-    model = build_model(cfg, args.device)
-    rows, kernel_calls = compare_outputs(model, args.device, shape)
-    losses = train_iterations(model, cfg, args.device, shape,
-                              args.train_iters, args.train_batch)
-    opts = benchmark_settings(args)
-    times, _ = measure_latency(model, opts)
-    env = environment(opts)
-    result = dict(
-        device=env.get('gpu', env['machine']), environment=env,
-        config=args.config, shape=list(shape),
-        kernel_calls=kernel_calls, outputs=rows, train_losses=losses,
-        latency_median_s=statistics.median(times),
-        latency_min_s=min(times), latency_max_s=max(times), runs=len(times))
-    print(f'device: {result["device"]} (torch {env["torch"]}, '
-          f'CUDA {torch.version.cuda})')
-    print(f'mmcv deformable-attention kernel calls in one forward: '
-          f'{kernel_calls}')
-    print('| output | shape | max abs diff | max rel diff | finite |')
-    print('|---|---|---|---|---|')
-    for row in rows:
-        print(f'| {row["output"]} | {row["shape"]} | {row["max_abs"]:.3g} '
-              f'| {row["max_rel"]:.3g} | {row["finite"]} |')
-    print('training losses: ' + ', '.join(f'{v:.4f}' for v in losses))
-    print(f'latency bs1 {shape[0]}x{shape[1]}: median '
-          f'{result["latency_median_s"] * 1e3:.1f} ms (min '
-          f'{result["latency_min_s"] * 1e3:.1f}, max '
-          f'{result["latency_max_s"] * 1e3:.1f}, {len(times)} runs)')
+        return EXIT_NO_CUDA
+    settings = CheckSettings(
+        cfg=load_config(args.config, args.cfg_options), device=args.device,
+        shape=tuple(args.shape), bench_shape=tuple(args.bench_shape),
+        bench_batch=args.bench_batch, steps=args.steps,
+        overfit_iters=args.overfit_iters, runs=args.runs, plant=args.plant)
+    start = time.perf_counter()
+    checks = run_checks(settings, args.checks)
+    failed = [c.name for c in checks if c.passed is False]
+    device = torch.cuda.get_device_name() if args.device == 'cuda' \
+        else 'cpu'
+    report = dict(
+        device=device, config=args.config, torch=torch.__version__,
+        cuda=torch.version.cuda,
+        seconds=round(time.perf_counter() - start, 1), passed=not failed,
+        failed=failed, checks=[dataclasses.asdict(c) for c in checks])
+    print('| check | passed | figure | bound |\n|---|---|---|---|')
+    for c in checks:
+        mark = {True: 'yes', False: '**NO**', None: 'n/a'}[c.passed]
+        print(f'| {c.name} | {mark} | {c.figure} | {c.bound} |')
+    print(f'{len(checks)} checks on {report["device"]} in '
+          f'{report["seconds"]} s: ' + (f'FAILED {", ".join(failed)}'
+                                        if failed else 'all passed'))
     if args.json:
         with open(args.json, 'w') as f:
-            json.dump(result, f, indent=2)
-    return result
+            json.dump(report, f, indent=2, default=str)
+    return EXIT_FAILED if failed else 0
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -8,7 +8,6 @@
   config and running its predict / loss / network forward (with the
   workaround of mmdet3d 1.4.0's broken ``MonoFlexHead``);
 - :mod:`.benchmark`: parameters, MACs, latency, training step, memory;
-- :mod:`.device_check`: CPU vs CUDA outputs and mmcv's kernel calls;
 - :mod:`.precision_diff`: what bf16 or an exported graph changes in the
   raw outputs;
 - :mod:`.kitti_eval_benchmark`: a synthetic KITTI evaluation and timers of
