@@ -53,9 +53,11 @@ import json, torch
 print(json.dumps(dict(version=torch.__version__, cuda=torch.version.cuda,
                       gpu=bool(torch.cuda.is_available()))))
 '''
-#: Child process: the installed mmcv, whether its ops import, the CUDA they
-#: were compiled with, and (``gpu``) whether the deformable-attention
-#: kernel gives the CPU code's values on the GPU.
+#: Child process: the installed mmcv, whether its ops import and run (an
+#: op built against another torch can import and then crash: the facts
+#: so far are printed first), the CUDA they were compiled with, and
+#: (``gpu``) whether the deformable-attention kernel gives the CPU code's
+#: values on the GPU.
 MMCV_PROBE = '''
 import json, sys
 out = dict(version=None, ext_error=None, compiled_cuda=None, kernel=None)
@@ -63,14 +65,23 @@ try:
     import mmcv
     out['version'] = mmcv.__version__
     import mmcv._ext  # noqa: F401
-    from mmcv.ops import get_compiling_cuda_version
+    from mmcv.ops import get_compiling_cuda_version, nms
     out['compiled_cuda'] = get_compiling_cuda_version()
+    print(json.dumps(dict(out, ext_error='crashed in mmcv.ops.nms')),
+          flush=True)
+    import torch
+    boxes = torch.tensor([[0., 0., 10., 10.], [1., 1., 11., 11.],
+                          [20., 20., 30., 30.]])
+    _, keep = nms(boxes, torch.tensor([0.9, 0.8, 0.7]), 0.5)
+    if keep.tolist() != [0, 2]:
+        out['ext_error'] = f'mmcv.ops.nms kept {keep.tolist()}, not [0, 2]'
 except Exception as err:  # noqa: BLE001
     if out['version'] is not None:
         out['ext_error'] = (str(err).splitlines() or [''])[0][:300] \\
             or type(err).__name__
 if out['compiled_cuda'] not in (None, 'not available') and sys.argv[1:] \\
         == ['gpu']:
+    print(json.dumps(dict(out, kernel='crashed')), flush=True)
     try:
         import torch
         from mmcv.ops.multi_scale_deform_attn import (
@@ -143,13 +154,12 @@ def supported():
 
 # --------------------------------------------------------------- facts
 def _child_json(code, *args):
-    """JSON printed by ``code`` run in this interpreter, or None."""
+    """The last JSON line ``code`` printed, run in this interpreter (also
+    when it crashed after printing it), or None."""
     proc = subprocess.run([sys.executable, '-c', code, *args],
                           capture_output=True, text=True)
     lines = proc.stdout.strip().splitlines()
-    if proc.returncode != 0 or not lines:
-        return None
-    return json.loads(lines[-1])
+    return json.loads(lines[-1]) if lines else None
 
 
 def nvcc_facts():
@@ -211,7 +221,7 @@ def _mmcv_problem(facts, ranges, want_cuda):
     if not in_range(mmcv['version'], ranges['mmcv']):
         return f"mmcv {mmcv['version']} is installed, not mmcv{ranges['mmcv']}"
     if mmcv['ext_error']:
-        return ("mmcv's compiled ops do not import (built against another "
+        return ("mmcv's compiled ops do not work here (built against another "
                 f"torch?): {mmcv['ext_error']}")
     compiled = mmcv['compiled_cuda']
     if not want_cuda:

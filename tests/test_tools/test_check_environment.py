@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import pytest
+import torch
 
 from model_utils import REPO, run_tool_script
 
@@ -131,18 +132,23 @@ def test_torch_check_exits_with_one_line(tmp_path, version, ok):
     assert proc.stderr.count('\n') == (0 if ok else 1), proc.stderr
 
 
+#: How this test machine was installed: a CUDA build of torch (PyPI's) on a
+#: machine without a GPU gets CPU ops
+CPU_MACHINE = () if torch.cuda.is_available() else ('--cpu-ops-only', )
+
+
 def test_this_machine_is_supported_and_keeps_its_mmcv():
     """The real facts: this test environment was installed by
-    tools/install.sh, so its mmcv is kept."""
+    tools/install.sh, so its torch passes and its mmcv is kept."""
     proc = run_tool_script(TOOL, 'facts')
     assert proc.returncode == 0, proc.stderr
     found = json.loads(proc.stdout)
     import mmcv
-    import torch
     assert found['torch']['version'] == torch.__version__
     assert found['mmcv']['version'] == mmcv.__version__
-    assert run_tool_script(TOOL, 'torch').returncode == 0
-    proc = run_tool_script(TOOL, 'mmcv', '--cpu-ops-only')
+    proc = run_tool_script(TOOL, 'torch', *CPU_MACHINE)
+    assert proc.returncode == 0, proc.stderr
+    proc = run_tool_script(TOOL, 'mmcv', *CPU_MACHINE)
     assert 'action=keep' in proc.stdout, proc.stdout
 
 
@@ -157,8 +163,9 @@ def test_the_pinned_torch_is_supported(tmp_path):
 def test_wheelhouse_script_downloads_every_requirement(tmp_path):
     proc = subprocess.run(
         ['bash', osp.join(REPO, 'tools', 'build_wheelhouse.sh'),
-         str(tmp_path / 'wheels'), '--dry-run'], capture_output=True,
-        text=True, timeout=300, env=dict(os.environ, PYTHON=sys.executable))
+         str(tmp_path / 'wheels'), '--dry-run', *CPU_MACHINE],
+        capture_output=True, text=True, timeout=300,
+        env=dict(os.environ, PYTHON=sys.executable))
     assert proc.returncode == 0, proc.stderr
     download = next(line for line in proc.stdout.splitlines()
                     if ' pip download ' in line)
@@ -166,3 +173,25 @@ def test_wheelhouse_script_downloads_every_requirement(tmp_path):
         assert f'-r requirements/{name}.txt' in download
     assert 'pip wheel' in proc.stdout and '--no-binary mmcv' in proc.stdout
     assert 'PIP_NO_INDEX=1 PIP_FIND_LINKS=' in proc.stdout
+
+
+def test_an_op_that_crashes_is_found(tmp_path):
+    """An mmcv whose ops import but crash (what a build against another
+    torch can do): the probe's child dies in the op and the installer is
+    told to rebuild, naming the op."""
+    ops = tmp_path / 'mmcv' / 'ops'
+    ops.mkdir(parents=True)
+    (tmp_path / 'mmcv' / '__init__.py').write_text("__version__ = '2.1.0'\n")
+    (tmp_path / 'mmcv' / '_ext.py').write_text('')
+    (ops / '__init__.py').write_text(
+        'import ctypes\n'
+        "def get_compiling_cuda_version(): return 'not available'\n"
+        'def nms(*args): ctypes.string_at(0)  # a segmentation fault\n')
+    proc = subprocess.run(
+        [sys.executable, osp.join(REPO, 'tools', TOOL), 'mmcv',
+         *CPU_MACHINE],
+        env=dict(os.environ, PYTHONPATH=str(tmp_path)), capture_output=True,
+        text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert 'action=build' in proc.stdout
+    assert 'crashed in mmcv.ops.nms' in proc.stdout

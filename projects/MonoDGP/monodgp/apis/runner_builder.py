@@ -16,7 +16,7 @@ from ..errors import InputError
 from .inference import init_runtime_model
 
 __all__ = ['load_cfg', 'build_runner', 'setup_cpu_distributed',
-           'run_exported_graph']
+           'close_distributed', 'run_exported_graph']
 
 
 def load_cfg(args) -> Config:
@@ -68,6 +68,14 @@ def setup_cpu_distributed(cfg: Config) -> None:
             init_args['timeout'] = datetime.timedelta(
                 seconds=init_args['timeout'])
         torch_dist.init_process_group(**init_args)
+
+
+def close_distributed() -> None:
+    """Destroy the default process group, if the run made one (mmengine
+    leaves it alive; torch 2.16 aborts a process that exits so: "terminate
+    called without an active exception")."""
+    if torch_dist.is_available() and torch_dist.is_initialized():
+        torch_dist.destroy_process_group()
 
 
 def build_runner(cfg: Config):
