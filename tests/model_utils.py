@@ -157,7 +157,7 @@ def make_demo_set(root, num_train, num_val, num_test=0, workers=1,
     it to mmdet3d infos (``kitti_infos_*.pkl`` beside the frames)."""
     from projects.MonoDGP.monodgp.converters.kitti_mono import \
         create_kitti_mono_infos
-    from projects.MonoDGP.monodgp.demo_data import create_synthetic_kitti
+    from projects.MonoDGP.demo.synthetic_kitti import create_synthetic_kitti
     create_synthetic_kitti(str(root), num_train=num_train, num_val=num_val,
                            num_test=num_test, workers=workers,
                            **render_kwargs)

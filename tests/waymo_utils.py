@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from model_utils import DATA, REPO
-from projects.MonoDGP.monodgp.evaluation.waymo_official_cases import \
+from waymo_official_cases import \
     load_official_cases
 
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_waymo.py')
@@ -18,7 +18,7 @@ IMAGE_HW = (1280, 1920)
 IMAGES = ('0000000.jpg', '1000000.jpg')
 WAYMO_DATA = osp.join(DATA, 'waymo')
 #: case name -> (predictions, ground truths, IoU thresholds, the official
-#: op's AP / APH), as ``tools/misc/record_waymo_official_cases.py`` wrote
+#: op's AP / APH), as ``tests/waymo_official_cases.py`` wrote
 CASES = load_official_cases(osp.join(WAYMO_DATA, 'official_op_cases.npz'),
                             osp.join(WAYMO_DATA, 'official_op_cases.json'))
 

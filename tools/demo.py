@@ -20,6 +20,7 @@ sys.path.insert(0, osp.dirname(osp.dirname(osp.abspath(__file__))))
 from mmengine.config import Config, DictAction  # noqa: E402
 
 from projects.MonoDGP.monodgp import MonoDGPRunner  # noqa: E402
+from projects.MonoDGP.monodgp.apis.config import load_config  # noqa: E402
 from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
     add_debug_argument, run_tool)
 from projects.MonoDGP.monodgp.apis.tool_configs import (  # noqa: E402
@@ -57,7 +58,7 @@ def ensure_demo_data(data_root: str) -> None:
         return
     from projects.MonoDGP.monodgp.converters.kitti_mono import \
         create_kitti_mono_infos
-    from projects.MonoDGP.monodgp.demo_data import create_synthetic_kitti
+    from projects.MonoDGP.demo.synthetic_kitti import create_synthetic_kitti
     print(f'[demo] creating the demo data in {data_root}')
     create_synthetic_kitti(data_root, workers=2)
     create_kitti_mono_infos(data_root, data_root, workers=2)
@@ -65,7 +66,7 @@ def ensure_demo_data(data_root: str) -> None:
 
 def build_cfg(args) -> Config:
     """The demo config with the command-line switches applied."""
-    return cfg_for_demo(Config.fromfile(args.config), args.data_root,
+    return cfg_for_demo(load_config(args.config), args.data_root,
                         args.work_dir, args.vis_interval,
                         fused_adamw_on_cpu(), args.cfg_options)
 

@@ -21,9 +21,9 @@ for arg in "$@"; do
   if [ "$arg" = --cpu-ops-only ]; then cpu_ops_only=1; else mmcv_args+=("$arg"); fi
 done
 pip_install() { "$PY" -m pip install --disable-pip-version-check "$@"; }
-# mmcv's ops from source on 2 idle cores (ninja, MAX_JOBS=2): 9 to 12 minutes in the recorded runs;
-# 39 minutes beside other jobs (load 4 to 5), 2026-12-15.
-MMCV_BUILD_MINUTES='10 to 12'
+# mmcv's CPU ops from source on 2 idle cores (ninja, MAX_JOBS=2), as measured on this project's
+# 2-core VMs (README, Install); far longer beside other jobs.
+MMCV_BUILD_MINUTES='5 to 12'
 
 # Where the time goes: `step NAME` starts a step; `step` alone ends the last one.
 times=() name='' start=0

@@ -37,10 +37,10 @@ from mmengine.fileio import load
 from mmengine.structures import InstanceData
 
 from model_utils import REPO
-from projects.MonoDGP.monodgp.analysis.depth_error import move_along_rays
+from projects.MonoDGP.benchmarks.depth_error import move_along_rays
 from projects.MonoDGP.monodgp.converters.kitti_mono import \
     create_kitti_mono_infos
-from projects.MonoDGP.monodgp.demo_data import create_synthetic_kitti
+from projects.MonoDGP.demo.synthetic_kitti import create_synthetic_kitti
 from projects.MonoDGP.monodgp.evaluation import MonoDGPKittiMetric
 
 #: The plugin's class order (labels) and the official one (class ids).

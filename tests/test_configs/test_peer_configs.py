@@ -6,7 +6,7 @@ import torch
 from mmengine.config import Config
 
 from model_utils import PEERS
-from projects.MonoDGP.monodgp.analysis import model_calls, synthetic_batch
+from projects.MonoDGP.benchmarks import model_calls, synthetic_batch
 
 
 @pytest.mark.parametrize('path', PEERS)

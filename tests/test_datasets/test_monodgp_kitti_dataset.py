@@ -6,8 +6,8 @@ converter lays it out, ``update_infos_to_v2.py`` of mmdet3d 1.4) with three
 frames: objects whose label_2 boxes differ from their ``cam_instances``
 boxes plus a Van and a DontCare row, a frame without rows and a frame with
 only DontCare. The end-to-end test renders the synthetic demo data with
-``demo_data/synthetic_kitti.py`` and converts it with
-``converters/kitti_mono.py`` (skipped if those are not importable).
+``projects/MonoDGP/demo/synthetic_kitti.py`` and converts it with
+``converters/kitti_mono.py``.
 """
 import os
 import os.path as osp
@@ -22,6 +22,9 @@ from mmengine.config import Config
 from mmengine.registry import init_default_scope
 
 from model_utils import REPO
+from projects.MonoDGP.demo.synthetic_kitti import create_synthetic_kitti
+from projects.MonoDGP.monodgp.converters.kitti_mono import \
+    create_kitti_mono_infos
 from projects.MonoDGP.monodgp.datasets import (MonoDGPKittiDataset,
                                                MonoDGPLoadLabelFields)
 from projects.MonoDGP.monodgp.datasets.transforms.center_projection import \
@@ -314,18 +317,6 @@ def test_missing_image_in_dataset_names_the_file(fixture_root):
         dataset.prepare_data(1)
 
 
-def _converter():
-    try:
-        from projects.MonoDGP.monodgp.converters import kitti_mono
-        from projects.MonoDGP.monodgp.demo_data import create_synthetic_kitti
-    except ImportError as err:  # pragma: no cover - other engineers' code
-        pytest.skip(f'demo data tools not importable: {err}')
-    for name in ('create_kitti_infos', 'create_kitti_mono_infos'):
-        if hasattr(kitti_mono, name):
-            return create_synthetic_kitti, getattr(kitti_mono, name)
-    pytest.skip('no KITTI info converter function')
-
-
 def _to_original(points, trans_mat):
     """Input pixels -> original pixels."""
     inv = np.linalg.inv(np.asarray(trans_mat, np.float64))
@@ -334,7 +325,7 @@ def _to_original(points, trans_mat):
 
 def test_demo_data_train_samples_are_consistent(tmp_path):
     """Flip, Mixup3D and the affine keep every target consistent."""
-    render, convert = _converter()
+    render, convert = create_synthetic_kitti, create_kitti_mono_infos
     root = str(tmp_path / 'demo')
     render(root, num_train=4, num_val=1, num_test=0, seed=0, workers=1)
     if convert.__name__ == 'create_kitti_infos':

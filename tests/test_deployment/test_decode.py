@@ -44,8 +44,8 @@ def test_runtime_decode_equals_the_head():
         res_3d, res_2d = (r[0] for r in head.predict_by_feat(outs, [meta]))
         dets = decode_detections(
             {k: v[0, 0].numpy() for k, v in outs.items()}, cam2img, meta,
-            DecodeSettings(score_thr=0.8,
-                           original_mapping=mapping))
+            DecodeSettings.from_model_cfg(
+                dict(bbox_head=cfg, test_cfg=dict(score_thr=0.8))))
         assert 0 < len(dets['labels']) < 50
         np.testing.assert_array_equal(dets['labels'], res_3d.labels_3d)
         np.testing.assert_allclose(dets['scores'], res_3d.scores_3d,

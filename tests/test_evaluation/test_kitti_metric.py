@@ -15,7 +15,7 @@ from mmengine.fileio import load
 from mmengine.structures import InstanceData
 
 from model_utils import REPO, make_demo_set
-from projects.MonoDGP.monodgp.analysis import depth_error
+from projects.MonoDGP.benchmarks import depth_error
 from projects.MonoDGP.monodgp.converters.kitti_mono import \
     create_kitti_mono_infos
 from projects.MonoDGP.monodgp.evaluation import (MonoDGPKittiMetric,

@@ -2,7 +2,7 @@
 """The CPU Waymo protocol (``evaluation/waymo_detection_eval.py``) against
 the official op's recorded outputs
 (``tests/data/waymo/official_op_cases.*``, written by
-``tools/misc/record_waymo_official_cases.py``, read by ``waymo_utils``)."""
+``tests/waymo_official_cases.py``, read by ``waymo_utils``)."""
 import numpy as np
 import pytest
 

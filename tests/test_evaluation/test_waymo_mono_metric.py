@@ -124,7 +124,7 @@ def test_camera_boxes_give_the_lidar_heading():
 
 def test_camera_boxes_invert_mmdet3d_correct_yaw():
     """Round trip through mmdet3d's LiDAR -> camera conversion (float32)."""
-    from projects.MonoDGP.monodgp.evaluation.waymo_synthetic import (
+    from projects.MonoDGP.benchmarks.waymo_synthetic import (
         FRONT_LIDAR2CAM, waymo_to_camera_boxes)
     rng = np.random.default_rng(0)
     boxes = np.c_[rng.uniform(5, 60, (50, 1)), rng.uniform(-20, 20, (50, 1)),
@@ -178,7 +178,7 @@ def test_ground_truths_without_points_are_dropped(tmp_path):
 
 def test_metric_on_synthetic_infos_matches_direct_metrics(tmp_path):
     """compute_metrics on written infos = the protocol on its own boxes."""
-    from projects.MonoDGP.monodgp.evaluation.waymo_synthetic import (
+    from projects.MonoDGP.benchmarks.waymo_synthetic import (
         synthetic_waymo_frames, synthetic_waymo_infos)
     preds, gts = synthetic_waymo_frames(30, seed=3)
     infos, results = synthetic_waymo_infos(preds, gts)
@@ -197,7 +197,7 @@ def test_metric_on_synthetic_infos_matches_direct_metrics(tmp_path):
                     reason='no venv with waymo-open-dataset')
 def test_metric_with_official_op_gives_the_same(tmp_path):
     """``waymo_venv_python``: the official op, same keys and values."""
-    from projects.MonoDGP.monodgp.evaluation.waymo_synthetic import (
+    from projects.MonoDGP.benchmarks.waymo_synthetic import (
         synthetic_waymo_frames, synthetic_waymo_infos)
     infos, results = synthetic_waymo_infos(*synthetic_waymo_frames(20))
     ours = _metric_on(tmp_path, infos, vehicle_iou_thrs=(0.7, 0.5))

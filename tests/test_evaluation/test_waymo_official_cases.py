@@ -8,7 +8,7 @@ import numpy as np
 from projects.MonoDGP.monodgp.evaluation.waymo_box_iou import paired_iou_3d
 from projects.MonoDGP.monodgp.evaluation.waymo_hungarian import \
     quantized_iou_weights
-from projects.MonoDGP.monodgp.evaluation.waymo_official_cases import \
+from waymo_official_cases import \
     official_cases
 
 from waymo_utils import CASES

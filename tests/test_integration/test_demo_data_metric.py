@@ -10,7 +10,7 @@ from mmengine.fileio import load
 from mmengine.registry import DefaultScope
 
 from model_utils import make_demo_set
-from projects.MonoDGP.monodgp.analysis import depth_error
+from projects.MonoDGP.benchmarks import depth_error
 from projects.MonoDGP.monodgp.evaluation import cpu_rotate_iou
 
 CLASSES = ['Pedestrian', 'Cyclist', 'Car']

@@ -30,6 +30,7 @@ from mmengine.registry import init_default_scope
 from model_utils import REPO, converted_kitti_000007
 from script_runs import run_script
 from projects.MonoDGP.monodgp.apis import inference as plugin_inference
+from projects.MonoDGP.monodgp.intrinsics import read_cam2img_file
 
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_demo.py')
 BROWSE = osp.join(
@@ -68,7 +69,7 @@ def plugin_boxes(frame):
     """Detections of the plugin's own inference path (tools/infer.py)."""
     model = plugin_inference.init_model(
         CONFIG, frame['ckpt'], cfg_options=KEEP_ALL)
-    cam2img = plugin_inference.read_cam2img_file(frame['calib'])
+    cam2img = read_cam2img_file(frame['calib'])
     sample = plugin_inference.inference_mono_image(model, frame['img'],
                                                    cam2img)
     return sample.pred_instances_3d.bboxes_3d.tensor

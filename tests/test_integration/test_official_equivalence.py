@@ -1,6 +1,6 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """The plugin with converted official weights reproduces the official raw
-outputs (``projects.MonoDGP.monodgp.analysis.official_outputs``, the
+outputs (``projects.MonoDGP.benchmarks.official_outputs``, the
 comparison of ``tools/analysis_tools/compare_official_outputs.py``).
 
 Needs a golden file of the official model (weights, one input, its eval
@@ -22,7 +22,7 @@ import os.path as osp
 
 import pytest
 
-from projects.MonoDGP.monodgp.analysis import official_outputs
+from projects.MonoDGP.benchmarks import official_outputs
 
 GOLDEN_ENV = 'MONODGP_OFFICIAL_GOLDEN'
 ATOL = 1e-4

@@ -6,13 +6,9 @@ official ``model.state_dict()`` of PuFanqi23/MonoDGP ``aa059a1``, one
 ``key<TAB>shape<TAB>dtype`` line per tensor after a ``#`` header).
 """
 import ast
-import json
 import math
 import os.path as osp
 import re
-import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -27,18 +23,6 @@ from script_runs import run_script
 SPEC_TSV = osp.join(DATA, 'official_state_dict.tsv')
 TOOL = osp.join(REPO, 'tools', 'model_converters',
                 'convert_official_checkpoint.py')
-PACKAGE = osp.join(REPO, 'projects', 'MonoDGP', 'monodgp')
-#: Builds the converter's default model in a fresh interpreter and writes
-#: its state dict shapes to argv[2]; argv[1] is where the plugin must come
-#: from.
-DEFAULT_MODEL_PROBE = '''
-import json, sys
-from projects.MonoDGP.monodgp import official_checkpoint as oc
-assert oc.__file__.startswith(sys.argv[1]), oc.__file__
-state = oc.build_plugin_model().state_dict()
-with open(sys.argv[2], 'w') as f:
-    json.dump([[k, list(v.shape)] for k, v in state.items()], f)
-'''
 DTYPES = {
     'float32': torch.float32,
     'float16': torch.float16,
@@ -375,21 +359,6 @@ def test_extract_state_dict_bare_and_invalid():
     assert oc.extract_state_dict(state) == state
     with pytest.raises(oc.OfficialCheckpointError, match='model_state'):
         oc.extract_state_dict({'epoch': 3, 'model_state': None})
-
-
-def test_default_model_needs_only_the_package(tmp_path, reference):
-    # an installed copy: the package without the repository's configs
-    site = tmp_path / 'site'
-    shutil.copytree(PACKAGE, site / 'projects' / 'MonoDGP' / 'monodgp',
-                    ignore=shutil.ignore_patterns('__pycache__'))
-    out = tmp_path / 'shapes.json'
-    done = subprocess.run(
-        [sys.executable, '-c', DEFAULT_MODEL_PROBE, str(site), str(out)],
-        cwd=str(site), capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr[-2000:]
-    # the official architecture is the model of configs/_base_/monodgp_r50.py
-    assert json.loads(out.read_text()) == [
-        [key, list(value.shape)] for key, value in reference.items()]
 
 
 # ---------------------------------------------------------------- CLI

@@ -11,7 +11,7 @@ import json
 import pytest
 
 from model_utils import PEERS, fake_official, run_tool_script
-from projects.MonoDGP.monodgp.analysis import model_calls
+from projects.MonoDGP.benchmarks import model_calls
 
 TOOL = 'analysis_tools/benchmark.py'
 

@@ -1,8 +1,9 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """The tools are command lines only: no file under ``tools/`` is imported
 by a test, by the plugin package or by another tool (their reusable code
-lives in the package; a test runs a tool as a subprocess), and ``tools/``
-is grouped as the README's Layout section says.
+lives in the package, or for measurements in ``projects/MonoDGP/
+benchmarks/``; a test runs a tool as a subprocess), and ``tools/`` is
+grouped as the README's Layout section says.
 
 A file counts as imported when some Python file of ``tests/``,
 ``projects/`` or ``tools/``
@@ -169,3 +170,21 @@ def test_tools_are_grouped_as_the_readme_says():
         assert f'`tools/{group}/`' in layout, group
         for path in (tools / group).glob('*.py'):
             assert f'`{path.name}`' in layout, path
+
+
+def test_the_package_is_the_plugin():
+    """No measurement, fixture or demo-data module inside the package: they
+    live in ``benchmarks/``, ``tests/`` and ``demo/`` beside it."""
+    package = REPO / 'projects' / 'MonoDGP' / 'monodgp'
+    names = {p.relative_to(package).as_posix()
+             for p in package.rglob('*.py')}
+    assert not {n for n in names
+                if n.startswith(('analysis/', 'demo_data/'))
+                or 'benchmark' in n or 'synthetic' in n
+                or 'official_cases' in n}, names
+    # and nothing in the package imports them
+    for path in package.rglob('*.py'):
+        text = path.read_text()
+        for outside in ('projects.MonoDGP.benchmarks', 'projects.MonoDGP.demo',
+                        'waymo_official_cases'):
+            assert outside not in text, f'{path} imports {outside}'

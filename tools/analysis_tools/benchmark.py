@@ -3,7 +3,7 @@
 
 For each config (a file, or a folder whose ``*.py`` outside ``_base_`` are
 all taken) prints a markdown table and writes a JSON of the measurements of
-``projects.MonoDGP.monodgp.analysis.benchmark`` (its docstring says what
+``projects.MonoDGP.benchmarks.benchmark`` (its docstring says what
 each key means); with several configs each runs in its own subprocess (so
 that one config's memory does not hide the next one's peak). With
 ``--official`` the official code is timed in the same run, before and
@@ -33,7 +33,7 @@ import torch
 REPO_ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 sys.path.insert(0, REPO_ROOT)
 
-from projects.MonoDGP.monodgp.analysis.benchmark import (  # noqa: E402
+from projects.MonoDGP.benchmarks.benchmark import (  # noqa: E402
     BACKENDS, BenchmarkSettings, benchmark_config, bracketed_official,
     environment, expand_configs, official_timings)
 

@@ -27,9 +27,9 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))))
 
-from projects.MonoDGP.monodgp.analysis.kitti_eval_benchmark import (  # noqa
+from projects.MonoDGP.benchmarks.kitti_eval import (  # noqa
     CLASSES, StageTimer, synthesize)
-from projects.MonoDGP.monodgp.analysis.machine import cpu_model  # noqa: E402
+from projects.MonoDGP.benchmarks.machine import cpu_model  # noqa: E402
 
 
 def main():

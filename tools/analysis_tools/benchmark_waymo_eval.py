@@ -41,8 +41,8 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
-    from projects.MonoDGP.monodgp.analysis.machine import cpu_model
-    from projects.MonoDGP.monodgp.evaluation.waymo_eval_benchmark import (
+    from projects.MonoDGP.benchmarks.machine import cpu_model
+    from projects.MonoDGP.benchmarks.waymo_eval import (
         benchmark_waymo_eval, format_report)
     cpus = None if args.cpus == [-1] else args.cpus
     report = benchmark_waymo_eval(args.frames, args.boxes, args.seed,

@@ -51,7 +51,7 @@ DEFAULT_HARNESS = osp.join(REPO_ROOT, '..', 'shared', 'tools',
 
 
 def load_official_outputs():
-    """``projects.MonoDGP.monodgp.analysis.official_outputs``, loaded by its
+    """``projects.MonoDGP.benchmarks.official_outputs``, loaded by its
     file path: ``--write-golden`` runs in the official venv, which cannot
     import the plugin package (its ``__init__`` imports mmdet3d)."""
     if REPO_ROOT not in sys.path:

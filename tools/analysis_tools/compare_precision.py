@@ -17,7 +17,7 @@ of the last decoder layer (and over the queries whose class probability
 is at least the config's threshold, if any). ``--backend`` adds the same
 comparison for exported graphs in ONNX Runtime / OpenVINO (against torch
 fp32, on the real frame; needs ``requirements/deploy.txt``). The
-comparisons are ``projects.MonoDGP.monodgp.analysis.precision_diff``'s.
+comparisons are ``projects.MonoDGP.benchmarks.precision_diff``'s.
 """
 import argparse
 import json
@@ -51,9 +51,9 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
-    from projects.MonoDGP.monodgp.analysis.official_outputs import (
+    from projects.MonoDGP.benchmarks.official_outputs import (
         load_golden, make_data_samples)
-    from projects.MonoDGP.monodgp.analysis.precision_diff import (
+    from projects.MonoDGP.benchmarks.precision_diff import (
         backend_differences, differences, frame_batch)
     from projects.MonoDGP.monodgp.apis import init_model
     from projects.MonoDGP.monodgp.official_checkpoint import (

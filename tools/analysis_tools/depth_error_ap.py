@@ -9,7 +9,7 @@ Takes every labelled Car of the split as a prediction, moves it along its
 viewing ray by a factor ``exp(sigma * N(0, 1))`` (a relative depth error
 only: its projected centre, 2D box, dimensions and yaw stay exact), gives
 it a random score and evaluates as mmdet3d's ``KittiMetric`` does
-(``projects.MonoDGP.monodgp.analysis.depth_error``). Prints a
+(``projects.MonoDGP.benchmarks.depth_error``). Prints a
 markdown table of Car BEV / 3D AP40 moderate at IoU 0.5 and 0.7 per sigma
 (mean over seeds): the depth precision a detector needs for a target AP.
 A model's own error to compare with is the standard deviation of
@@ -22,7 +22,7 @@ import sys
 sys.path.insert(0, osp.dirname(osp.dirname(osp.dirname(osp.abspath(
     __file__)))))
 
-from projects.MonoDGP.monodgp.analysis.depth_error import (  # noqa: E402
+from projects.MonoDGP.benchmarks.depth_error import (  # noqa: E402
     depth_error_ap, format_table)
 from projects.MonoDGP.monodgp.apis.cli import run_tool  # noqa: E402
 

@@ -31,6 +31,7 @@ from mmengine.config import Config, DictAction  # noqa: E402
 from mmengine.fileio import dump, load  # noqa: E402
 
 from projects.MonoDGP.monodgp import MonoDGPRunner  # noqa: E402
+from projects.MonoDGP.monodgp.apis.config import load_config  # noqa: E402
 from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
     add_debug_argument, run_tool)
 
@@ -89,7 +90,7 @@ def select_infos(data_root: str, frames, repeat: int) -> dict:
 
 def build_cfg(args, ann_file: str) -> Config:
     """The config trained and evaluated on ``ann_file``, no augmentation."""
-    cfg = Config.fromfile(args.config)
+    cfg = load_config(args.config)
     root = osp.abspath(args.data_root) + '/'
     train = cfg.train_dataloader
     pipeline = [t for t in train.dataset.pipeline

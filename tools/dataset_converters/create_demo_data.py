@@ -21,7 +21,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
-from projects.MonoDGP.monodgp.demo_data import synthetic_kitti  # noqa: E402
+from projects.MonoDGP.demo import synthetic_kitti  # noqa: E402
 
 MAX_DEFAULT_WORKERS = 8
 EXIT_CONVERTER_MISSING = 2

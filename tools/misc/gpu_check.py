@@ -38,7 +38,7 @@ sys.path.insert(0, osp.dirname(osp.dirname(osp.dirname(osp.abspath(
 
 from projects.MonoDGP.benchmarks.gpu_checks import (  # noqa: E402
     CHECKS, PLANTS, CheckSettings, run_checks)
-from projects.MonoDGP.monodgp.analysis.model_calls import \
+from projects.MonoDGP.benchmarks.model_calls import \
     load_config  # noqa: E402
 
 DEFAULT_CONFIG = 'projects/MonoDGP/configs/monodgp_kitti.py'

@@ -39,9 +39,10 @@ def parse_args(argv=None):
     parser.add_argument('dst', metavar='OUT', help='output checkpoint')
     parser.add_argument(
         '--config',
-        default=None,
+        default=osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs',
+                         '_base_', 'monodgp_r50.py'),
         help='plugin config whose model gives the target keys (default: '
-        'the official architecture, OFFICIAL_MODEL of the converter)')
+        'the official architecture, %(default)s)')
     parser.add_argument(
         '--trust-checkpoint', action='store_true',
         help='read IN with the full pickle (runs its code): only for files '

@@ -25,9 +25,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from projects.MonoDGP.monodgp.analysis.model_calls import (build_model,
-                                                           quiet_mmengine)
-from projects.MonoDGP.monodgp.analysis.synthetic_batch import make_batch
+from projects.MonoDGP.benchmarks.model_calls import (build_model,
+                                                     quiet_mmengine)
+from projects.MonoDGP.benchmarks.synthetic_batch import make_batch
 
 __all__ = ['Check', 'CHECKS', 'CheckSettings', 'run_checks']
 

@@ -19,8 +19,8 @@ from .errors import InputError
 __all__ = [
     'KITTI_CLASSES', 'MONO3D_CLASSES', 'EVAL_CLASSES', 'CAM_KEY', 'CAM_KEYS',
     'CALIB_KEYS', 'CALIB_FLOAT_FORMAT', 'KittiFormatError', 'file_location',
-    'check_file', 'read_fields', 'to_floats', 'parse_calib_file',
-    'format_calib'
+    'check_file', 'read_fields', 'to_floats', 'keyed_lines', 'numbers_of',
+    'parse_calib_file', 'format_calib'
 ]
 
 #: Object classes of ``label_2`` files (besides ``DontCare``).
@@ -95,6 +95,30 @@ def to_floats(fields: Sequence[str], path: str, lineno: int) -> List[float]:
     return values
 
 
+def keyed_lines(path: str) -> Dict[str, Tuple[int, str]]:
+    """``{key: (lineno, rest)}`` of the ``key: values`` lines of a text
+    file (a KITTI calib file: ``P2: ...``; raw ``calib_cam_to_cam``:
+    ``P_rect_02: ...``); lines without a key are left out."""
+    with open(path, 'r', encoding='utf-8') as f:
+        lines = f.read().splitlines()
+    found = {}
+    for lineno, line in enumerate(lines, 1):
+        key, sep, rest = line.partition(':')
+        if sep and key.strip() and ' ' not in key.strip():
+            found[key.strip()] = (lineno, rest)
+    return found
+
+
+def numbers_of(text: str, path: str,
+               lineno: Optional[int] = None) -> List[float]:
+    """The numbers of ``text``: separated by white space, commas or
+    semicolons, brackets ignored; a non-number or a non-finite one raises
+    naming the file and line (:func:`to_floats`)."""
+    tokens = text.replace(',', ' ').replace(';', ' ').split()
+    tokens = [t.strip('[]()') for t in tokens]
+    return to_floats([t for t in tokens if t], path, lineno)
+
+
 def _extend_matrix(mat: np.ndarray) -> np.ndarray:
     """Pad a 3x3 or 3x4 matrix to a 4x4 homogeneous one."""
     out = np.eye(4, dtype=np.float64)
@@ -120,20 +144,19 @@ def parse_calib_file(path: str,
             of values or a required key is absent.
     """
     check_file(path, 'calib', listed_in)
-    calib = {}
-    for lineno, fields in read_fields(path):
-        key = fields[0].rstrip(':')
-        if key not in CALIB_KEYS:
-            continue
-        values = to_floats(fields[1:], path, lineno)
-        if len(values) != CALIB_KEYS[key]:
-            raise KittiFormatError(
-                f'{file_location(path, lineno)}: {key} needs '
-                f'{CALIB_KEYS[key]} values, got {len(values)}')
-        calib[key] = _extend_matrix(np.array(values).reshape(3, -1))
-    missing = [k for k in CALIB_KEYS if k not in calib]
+    lines = keyed_lines(path)
+    missing = [k for k in CALIB_KEYS if k not in lines]
     if missing:
         raise KittiFormatError(f'{path}: missing calib entries {missing}')
+    calib = {}
+    for key, size in CALIB_KEYS.items():
+        lineno, text = lines[key]
+        values = numbers_of(text, path, lineno)
+        if len(values) != size:
+            raise KittiFormatError(
+                f'{file_location(path, lineno)}: {key} needs {size} values, '
+                f'got {len(values)}')
+        calib[key] = _extend_matrix(np.array(values).reshape(3, -1))
     return calib
 
 

@@ -40,7 +40,6 @@ mmdet3d's KITTI order (Pedestrian, Cyclist, Car). The rows of
 :data:`CLASS_PERMUTATION`: plugin row ``k`` = official row
 ``CLASS_PERMUTATION[k]``. No other tensor has a class axis.
 """
-import copy
 import numbers
 import re
 import time
@@ -59,7 +58,7 @@ __all__ = [
     'OFFICIAL_CLASSES', 'PLUGIN_CLASSES', 'CLASS_PERMUTATION',
     'NUM_DECODER_LAYERS', 'KEY_RULES', 'DUPLICATE_RULES', 'DEAD_KEY_PATTERNS',
     'DEAD_PARAM_COUNT', 'FILLED_PLUGIN_KEY_PATTERNS', 'STATE_DICT_ENTRIES',
-    'OFFICIAL_MODEL', 'resolve_key', 'extract_state_dict',
+    'resolve_key', 'extract_state_dict',
     'permute_class_rows', 'convert_state_dict', 'build_plugin_model',
     'load_official_checkpoint', 'convert_checkpoint'
 ]
@@ -82,60 +81,6 @@ NUM_DECODER_LAYERS = 3
 #: Entries of a training checkpoint that may hold the model state, in the
 #: order they are tried (the official trainer writes ``model_state``).
 STATE_DICT_ENTRIES = ('model_state', 'state_dict', 'model')
-
-#: ``hidden_dim``, ``nheads``, ``dim_feedforward``, ``enc_layers`` and
-#: ``{enc,dec}_n_points`` of the official ``configs/monodgp.yaml``.
-_DIMS, _HEADS_PER_ATTN, _FFN_DIMS, _ENCODER_LAYERS, _POINTS = 256, 8, 256, 3, 4
-_ATTENTION = dict(embed_dims=_DIMS, num_heads=_HEADS_PER_ATTN)
-_DEFORMABLE = dict(embed_dims=_DIMS, num_levels=4, num_points=_POINTS)
-_FFN = dict(embed_dims=_DIMS, feedforward_channels=_FFN_DIMS)
-
-#: The plugin model of the official architecture, which
-#: :func:`build_plugin_model` builds by default. It sets what shapes the
-#: state dict; the rest (losses, dropout, thresholds, frozen stages) and the
-#: region head, depth predictor and detection head, whose defaults are the
-#: official ones, are left to the components. It lives here, not in a
-#: config file, so that an installed plugin converts without the
-#: repository's configs; ``tests/test_models/test_official_checkpoint.py``
-#: checks that it has the state dict of ``configs/_base_/monodgp_r50.py``.
-OFFICIAL_MODEL = dict(
-    type='MonoDGP',
-    num_queries=50,
-    num_groups=11,
-    num_feature_levels=4,
-    backbone=dict(type='mmdet.ResNet', depth=50, out_indices=(1, 2, 3)),
-    neck=dict(
-        type='mmdet.ChannelMapper',
-        kernel_size=1,
-        out_channels=_DIMS,
-        bias=True,
-        act_cfg=None,
-        norm_cfg=dict(type='GN', num_groups=32),
-        num_outs=4),
-    region_seg_head=dict(type='RegionSegmentationHead'),
-    depth_predictor=dict(type='MonoDGPDepthPredictor'),
-    positional_encoding=dict(num_feats=_DIMS // 2, normalize=True),
-    encoder=dict(
-        num_layers=_ENCODER_LAYERS,
-        layer_cfg=dict(self_attn_cfg=_DEFORMABLE, ffn_cfg=_FFN)),
-    decoder=dict(
-        num_layers=NUM_DECODER_LAYERS,
-        return_intermediate=True,
-        layer_cfg=dict(
-            self_attn_cfg=_ATTENTION,
-            cross_attn_cfg=_DEFORMABLE,
-            ffn_cfg=_FFN),
-        post_norm_cfg=None),
-    decoder_3d=dict(
-        num_layers=NUM_DECODER_LAYERS,
-        return_intermediate=True,
-        layer_cfg=dict(
-            depth_cross_attn_cfg=_ATTENTION,
-            self_attn_cfg=_ATTENTION,
-            cross_attn_cfg=_DEFORMABLE,
-            ffn_cfg=_FFN),
-        post_norm_cfg=None),
-    bbox_head=dict(type='MonoDGPHead'))
 
 _NamePairs = Tuple[Tuple[str, str], ...]
 _USED = f'([0-{NUM_DECODER_LAYERS - 1}])'
@@ -475,25 +420,20 @@ def convert_state_dict(
     return OrderedDict((key, converted[key]) for key in reference)
 
 
-def build_plugin_model(config: Optional[str] = None) -> torch.nn.Module:
-    """Build the plugin model of a config (no weights are loaded).
+def build_plugin_model(config: str) -> torch.nn.Module:
+    """Build the plugin model of a config (no weights are loaded): the
+    official architecture is ``configs/_base_/monodgp_r50.py``'s.
 
     Args:
-        config (str, optional): Path of a config with a ``model`` dict.
-            Defaults to None: :data:`OFFICIAL_MODEL`.
+        config (str): Path of a config with a ``model`` dict.
 
     Returns:
         nn.Module: The model, freshly initialised.
     """
     from mmdet3d.registry import MODELS
-    from mmengine.config import Config
-    from mmengine.registry import init_default_scope
 
-    if config is None:
-        init_default_scope('mmdet3d')
-        return MODELS.build(copy.deepcopy(OFFICIAL_MODEL))
-    cfg = Config.fromfile(config)
-    init_default_scope(cfg.get('default_scope', 'mmdet3d'))
+    from .apis.config import load_config
+    cfg = load_config(config)
     return MODELS.build(cfg.model)
 
 
@@ -543,7 +483,7 @@ def _meta(source: str, checkpoint: Any, official: Mapping) -> dict:
 
 def convert_checkpoint(src: str,
                        dst: str,
-                       config: Optional[str] = None,
+                       config: str,
                        trusted: bool = False) -> Dict[str, Any]:
     """Convert an official checkpoint file to an mmengine checkpoint.
 
@@ -552,8 +492,8 @@ def convert_checkpoint(src: str,
         dst (str): Output ``.pth``: ``{'meta': ..., 'state_dict': ...}``,
             loadable with ``mmengine.runner.load_checkpoint(model, dst,
             strict=True)``.
-        config (str, optional): Plugin config whose model gives the target
-            keys. Defaults to None: :data:`OFFICIAL_MODEL`.
+        config (str): Plugin config whose model gives the target keys
+            (the official architecture: ``configs/_base_/monodgp_r50.py``).
         trusted (bool): Read ``src`` with the full pickle. Defaults to
             False.
 

@@ -13,6 +13,7 @@ from mmengine.config import Config
 from mmengine.registry import RUNNERS
 
 from ..errors import InputError
+from .config import load_config
 from .inference import init_runtime_model
 
 __all__ = ['load_cfg', 'build_runner', 'setup_cpu_distributed',
@@ -23,10 +24,8 @@ def load_cfg(args) -> Config:
     """``args.config`` with ``--launcher``, ``--cfg-options``,
     ``--trust-checkpoint`` and ``--work-dir`` applied (default work dir:
     ``./work_dirs/<config>``)."""
-    cfg = Config.fromfile(args.config)
+    cfg = load_config(args.config, args.cfg_options)
     cfg.launcher = args.launcher
-    if args.cfg_options is not None:
-        cfg.merge_from_dict(args.cfg_options)
     if getattr(args, 'trust_checkpoint', False):
         cfg.trust_checkpoint = True
     if args.work_dir is not None:

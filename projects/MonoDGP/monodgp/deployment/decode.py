@@ -7,58 +7,57 @@ The outputs of an exported graph (``export_module.py``) are numpy arrays;
 threshold, ``GeometryErrorCoder.decode``), so that the runtimes and the
 torch model share one decoding.
 """
-from typing import Dict
+import copy
+import inspect
+from typing import Dict, Optional
 
 import numpy as np
 import torch
+from mmdet3d.registry import TASK_UTILS
 
-from ..geometry_error_coder import (DEFAULT_ORIGINAL_MAPPING,
-                                    GeometryErrorCoder)
-from ..monodgp_head import DEFAULT_TEST_CFG, decode_queries
+from ..geometry_error_coder import GeometryErrorCoder
+from ..monodgp_head import DEFAULT_TEST_CFG, MonoDGPHead, decode_queries
 
 __all__ = ['decode_detections', 'DecodeSettings']
 
 
 class DecodeSettings:
-    """What decoding needs from the config.
+    """What decoding needs from a config: its head's coder and test-time
+    threshold and top-k (:meth:`from_model_cfg`).
 
     Args:
-        num_classes (int): Class logits per query.
+        coder (GeometryErrorCoder): The head's box coder.
         score_thr (float): Keep class probabilities >= it.
         max_per_img (int): Top-k of (query, class) pairs.
-        num_heading_bins (int): Bins of the observation angle.
-        original_mapping (str): ``'trans_mat'`` or ``'image_size'``
-            (``GeometryErrorCoder``).
     """
 
-    def __init__(self, num_classes: int = 3, score_thr: float = 0.2,
-                 max_per_img: int = 50, num_heading_bins: int = 12,
-                 original_mapping: str = DEFAULT_ORIGINAL_MAPPING) -> None:
-        self.num_classes = num_classes
+    def __init__(self, coder: GeometryErrorCoder, score_thr: float,
+                 max_per_img: int) -> None:
+        self.coder = coder
         self.score_thr = score_thr
         self.max_per_img = max_per_img
-        self.num_heading_bins = num_heading_bins
-        self.original_mapping = original_mapping
-        self.coder = GeometryErrorCoder(num_heading_bins=num_heading_bins,
-                                        original_mapping=original_mapping)
+
+    @property
+    def original_mapping(self) -> str:
+        """The coder's map from network input to original pixels."""
+        return self.coder.original_mapping
 
     @classmethod
     def from_model_cfg(cls, model_cfg: dict,
-                       score_thr: float = None) -> 'DecodeSettings':
-        """Settings of a MonoDGP ``model`` config (its head, coder and
-        ``test_cfg``); ``score_thr`` overrides the config's."""
+                       score_thr: Optional[float] = None
+                       ) -> 'DecodeSettings':
+        """Settings of a MonoDGP ``model`` config: its head's
+        ``bbox_coder`` (the head's default coder where the config names
+        none) and the model's ``test_cfg``; ``score_thr`` overrides the
+        config's."""
         head = model_cfg.get('bbox_head', {})
-        coder = head.get('bbox_coder', {})
+        coder_cfg = head.get('bbox_coder') or inspect.signature(
+            MonoDGPHead).parameters['bbox_coder'].default
         test_cfg = dict(DEFAULT_TEST_CFG, **(model_cfg.get('test_cfg') or {}))
         if score_thr is not None:
             test_cfg['score_thr'] = float(score_thr)
-        return cls(
-            num_classes=head.get('num_classes', 3),
-            score_thr=test_cfg['score_thr'],
-            max_per_img=test_cfg['max_per_img'],
-            num_heading_bins=coder.get('num_heading_bins', 12),
-            original_mapping=coder.get('original_mapping',
-                                       DEFAULT_ORIGINAL_MAPPING))
+        return cls(TASK_UTILS.build(copy.deepcopy(coder_cfg)),
+                   test_cfg['score_thr'], test_cfg['max_per_img'])
 
 
 def decode_detections(outputs: Dict[str, np.ndarray], cam2img: np.ndarray,

@@ -39,24 +39,13 @@ from mmdet3d.evaluation.metrics import KittiMetric
 from mmdet3d.registry import METRICS
 
 from ..kitti_io import EVAL_CLASSES
+from .kitti_results import (KITTI_LINE, OFFICIAL_PROTOCOL, PROTOCOLS,
+                            write_kitti_result)
 from .official_results import OFFICIAL_KITTI_LINE, official_kitti_anno
 from .rotate_iou_selection import cpu_rotate_iou
 
-__all__ = [
-    'MonoDGPKittiMetric', 'write_kitti_result', 'write_kitti_lines',
-    'format_kitti_lines',
-    'kitti_aos', 'KITTI_LINE', 'PROTOCOLS', 'OFFICIAL_PROTOCOL',
-    'MMDET3D_PROTOCOL'
-]
+__all__ = ['MonoDGPKittiMetric', 'kitti_aos']
 
-#: KITTI result line of mmdet3d's writer: type, truncation, occlusion (both
-#: -1 for results), alpha, 2D box, h w l, x y z (bottom centre), ry, score.
-KITTI_LINE = ('{name} -1 -1 {alpha:.4f} {x1:.4f} {y1:.4f} {x2:.4f} '
-              '{y2:.4f} {h:.4f} {w:.4f} {l:.4f} {x:.4f} {y:.4f} {z:.4f} '
-              '{ry:.4f} {score:.4f}')
-#: Scoring protocols, see the module docstring.
-OFFICIAL_PROTOCOL, MMDET3D_PROTOCOL = 'official', 'mmdet3d'
-PROTOCOLS = (OFFICIAL_PROTOCOL, MMDET3D_PROTOCOL)
 #: Result entries of ``process``: 3D detections and 2D detections.
 ENTRY_3D, ENTRY_2D = 'pred_instances_3d', 'pred_instances'
 #: KITTI's 2D IoU threshold per class, which AOS is computed at.
@@ -69,60 +58,6 @@ MIN_OVERLAP_ROWS = 3
 DIFFICULTIES = ('easy', 'moderate', 'hard')
 #: Decimals of the AP values in the metric dict (mmdet3d's).
 AP_DECIMALS = 4
-
-
-def format_kitti_lines(anno: dict, line: str = KITTI_LINE) -> List[str]:
-    """One frame's detections (a KittiMetric anno) as KITTI result lines.
-
-    Args:
-        anno (dict): ``name``, ``alpha``, ``bbox`` (n, 4), ``dimensions``
-            (n, 3) as (l, h, w), ``location`` (n, 3), ``rotation_y``,
-            ``score``.
-        line (str): Format with the fields ``name alpha x1 y1 x2 y2 h w l
-            x y z ry score``: :data:`KITTI_LINE` (mmdet3d's) or
-            ``OFFICIAL_KITTI_LINE`` (the official result files).
-
-    Returns:
-        list[str]: One line per detection, no newline.
-    """
-    lines = []
-    for i in range(len(anno['score'])):
-        x1, y1, x2, y2 = anno['bbox'][i]
-        length, height, width = anno['dimensions'][i]
-        x, y, z = anno['location'][i]
-        lines.append(
-            line.format(
-                name=anno['name'][i], alpha=anno['alpha'][i], x1=x1, y1=y1,
-                x2=x2, y2=y2, h=height, w=width, l=length, x=x, y=y, z=z,
-                ry=anno['rotation_y'][i], score=anno['score'][i]))
-    return lines
-
-
-def write_kitti_lines(path: str, lines: Sequence[str]) -> str:
-    """Write KITTI result lines, one per row (an empty file for none).
-
-    Args:
-        path (str): Output txt; its folder is created.
-        lines (Sequence[str]): From :func:`format_kitti_lines`.
-
-    Returns:
-        str: ``path``.
-    """
-    os.makedirs(osp.dirname(osp.abspath(path)), exist_ok=True)
-    with open(path, 'w', encoding='utf-8') as f:
-        f.writelines(line + '\n' for line in lines)
-    return path
-
-
-def write_kitti_result(path: str, anno: dict, line: str = KITTI_LINE) -> None:
-    """Write one frame's detections (a KittiMetric anno) as KITTI txt.
-
-    Args:
-        path (str): Output file; an empty file for no detections.
-        anno (dict): As :func:`format_kitti_lines`.
-        line (str): As :func:`format_kitti_lines`.
-    """
-    write_kitti_lines(path, format_kitti_lines(anno, line))
 
 
 @METRICS.register_module()

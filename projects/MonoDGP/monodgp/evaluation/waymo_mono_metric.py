@@ -360,8 +360,8 @@ class MonoDGPWaymoMetric(BaseMetric):
         if not thr_sets:
             outs = []
         elif self.waymo_venv_python:
-            outs = [out['metrics'] for out in run_official_op(
-                preds, gts, thr_sets, self.waymo_venv_python)]
+            outs = run_official_op(preds, gts, thr_sets,
+                                   self.waymo_venv_python)
         else:
             evaluator = WaymoDetectionEval(preds, gts, tuple(thr_sets[0]))
             outs = [evaluator.metrics(thrs) for thrs in thr_sets]

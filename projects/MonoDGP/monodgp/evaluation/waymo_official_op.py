@@ -6,7 +6,8 @@ this project's stack, so the op (``py_metrics_ops.detection_metrics``,
 configured as ``compute_detection_metrics_main.cc``: OBJECT_TYPE and
 RANGE breakdowns at LEVEL_1 and LEVEL_2, Hungarian matcher, 3D boxes)
 runs in a subprocess of a separate venv's python. Inputs go as an npz
-file, results come back as JSON, with the seconds the op itself took.
+file (:func:`prepare_op_run`), results come back as JSON
+(:func:`read_op_run`); :func:`run_official_op` does both.
 
 Set-up of such a venv (CPU, Python 3.11)::
 
@@ -18,17 +19,18 @@ import json
 import os.path as osp
 import subprocess
 import tempfile
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from .waymo_detection_eval import SCORE_CUTOFFS, TYPE_NAMES
 
-__all__ = ['official_waymo_metrics', 'run_official_op']
+__all__ = ['official_waymo_metrics', 'run_official_op', 'prepare_op_run',
+           'read_op_run', 'OFFICIAL_SCRIPT']
 
 #: Script run by the side venv's python: npz in, JSON out.
-_OFFICIAL_SCRIPT = r'''
-import json, resource, sys, time
+OFFICIAL_SCRIPT = r'''
+import json, sys
 import numpy as np, tensorflow as tf
 from google.protobuf import text_format
 from waymo_open_dataset.protos import metrics_pb2
@@ -59,17 +61,14 @@ for thrs in d['iou_thrs']:
     """, cfg)
     cfg.iou_thresholds.extend(float(t) for t in thrs)
     cfg.score_cutoffs.extend(float(c) for c in d['cutoffs'])
-    start = time.perf_counter()
     out = py_metrics_ops.detection_metrics(
         config=cfg.SerializeToString(), **inputs)
     ap = out.average_precision.numpy()
     aph = out.average_precision_ha_weighted.numpy()
-    seconds = time.perf_counter() - start
     names = config_util_py.get_breakdown_names_from_config(cfg)
-    outputs.append(dict(seconds=seconds, metrics={
-        n: [float(a), float(h)] for n, a, h in zip(names, ap, aph)}))
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-json.dump([dict(o, peak_rss_mb=peak) for o in outputs], open(sys.argv[2], 'w'))
+    outputs.append({n: [float(a), float(h)]
+                    for n, a, h in zip(names, ap, aph)})
+json.dump(outputs, open(sys.argv[2], 'w'))
 '''
 #: Official breakdown name parts -> our key parts.
 _OFFICIAL_TYPES = {'VEHICLE': 1, 'PEDESTRIAN': 2, 'CYCLIST': 4}
@@ -90,58 +89,79 @@ def _frame_ids(objs: List[dict], key: str) -> np.ndarray:
     return np.repeat(np.arange(len(objs), dtype=np.int64), sizes)
 
 
-def run_official_op(preds: List[dict],
-                    gts: List[dict],
-                    iou_thr_sets: Sequence[Dict[int, float]],
-                    python: str,
-                    score_cutoffs: Sequence[float] = SCORE_CUTOFFS,
-                    preexec_fn=None) -> List[dict]:
-    """The official op's metrics for several threshold sets, one process.
+def prepare_op_run(folder: str, preds: List[dict], gts: List[dict],
+                   iou_thr_sets: Sequence[Dict[int, float]],
+                   score_cutoffs: Sequence[float] = SCORE_CUTOFFS
+                   ) -> Tuple[str, str, str]:
+    """Write the op's script and inputs into ``folder``.
 
     Args:
+        folder (str): An existing folder.
         preds (list[dict]): As for :func:`waymo_detection_metrics`.
         gts (list[dict]): As for :func:`waymo_detection_metrics`.
         iou_thr_sets (Sequence[dict[int, float]]): IoU threshold per Waymo
             type, one op call each.
-        python (str): Python of a venv with ``waymo-open-dataset``.
         score_cutoffs (Sequence[float]): Score cutoffs. Defaults to
             0, 0.01, ..., 1.
-        preexec_fn (callable, optional): Run in the child before the
-            script (e.g. to pin it to one CPU).
 
     Returns:
-        list[dict]: Per threshold set, ``metrics`` (keys as
-        :func:`waymo_detection_metrics`), ``seconds`` (the op call) and
-        ``peak_rss_mb`` (the child's peak resident memory, TensorFlow
-        included).
+        tuple[str]: The script, its npz input and its JSON output path:
+        the side venv runs ``python SCRIPT NPZ OUT``.
     """
     thrs = np.zeros((len(iou_thr_sets), _NUM_OFFICIAL_TYPES))
     for row, iou_thrs in zip(thrs, iou_thr_sets):
         for wtype, thr in iou_thrs.items():
             row[wtype] = thr
+    npz, out = osp.join(folder, 'in.npz'), osp.join(folder, 'out.json')
+    script = osp.join(folder, 'official.py')
+    with open(script, 'w') as f:
+        f.write(OFFICIAL_SCRIPT)
+    np.savez(
+        npz, pd_box=_concat(preds, 'box', (7, ), np.float32),
+        pd_type=_concat(preds, 'type', (), np.uint8),
+        pd_score=_concat(preds, 'score', (), np.float32),
+        pd_frame=_frame_ids(preds, 'score'),
+        gt_box=_concat(gts, 'box', (7, ), np.float32),
+        gt_type=_concat(gts, 'type', (), np.uint8),
+        gt_level=_concat(gts, 'level', (), np.uint8),
+        gt_frame=_frame_ids(gts, 'level'), iou_thrs=thrs,
+        cutoffs=np.asarray(score_cutoffs))
+    return script, npz, out
+
+
+def read_op_run(out: str, iou_thr_sets: Sequence[Dict[int, float]]
+                ) -> List[Dict[str, float]]:
+    """The metrics (keys as :func:`waymo_detection_metrics`) of each
+    threshold set from the JSON output of :func:`prepare_op_run`'s
+    script."""
+    with open(out) as f:
+        raw = json.load(f)
+    return [_rename_official(r, thrs) for r, thrs in zip(raw, iou_thr_sets)]
+
+
+def run_official_op(preds: List[dict],
+                    gts: List[dict],
+                    iou_thr_sets: Sequence[Dict[int, float]],
+                    python: str,
+                    score_cutoffs: Sequence[float] = SCORE_CUTOFFS
+                    ) -> List[Dict[str, float]]:
+    """The official op's metrics for several threshold sets, one process.
+
+    Args:
+        preds, gts, iou_thr_sets, score_cutoffs: As
+            :func:`prepare_op_run`.
+        python (str): Python of a venv with ``waymo-open-dataset``.
+
+    Returns:
+        list[dict[str, float]]: Per threshold set, the metrics (keys as
+        :func:`waymo_detection_metrics`).
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        npz, out = osp.join(tmp, 'in.npz'), osp.join(tmp, 'out.json')
-        script = osp.join(tmp, 'official.py')
-        with open(script, 'w') as f:
-            f.write(_OFFICIAL_SCRIPT)
-        np.savez(
-            npz, pd_box=_concat(preds, 'box', (7, ), np.float32),
-            pd_type=_concat(preds, 'type', (), np.uint8),
-            pd_score=_concat(preds, 'score', (), np.float32),
-            pd_frame=_frame_ids(preds, 'score'),
-            gt_box=_concat(gts, 'box', (7, ), np.float32),
-            gt_type=_concat(gts, 'type', (), np.uint8),
-            gt_level=_concat(gts, 'level', (), np.uint8),
-            gt_frame=_frame_ids(gts, 'level'), iou_thrs=thrs,
-            cutoffs=np.asarray(score_cutoffs))
+        script, npz, out = prepare_op_run(tmp, preds, gts, iou_thr_sets,
+                                          score_cutoffs)
         subprocess.run([python, script, npz, out], check=True,
-                       capture_output=True, preexec_fn=preexec_fn)
-        with open(out) as f:
-            raw = json.load(f)
-    return [
-        dict(r, metrics=_rename_official(r['metrics'], iou_thrs))
-        for r, iou_thrs in zip(raw, iou_thr_sets)
-    ]
+                       capture_output=True)
+        return read_op_run(out, iou_thr_sets)
 
 
 def official_waymo_metrics(preds: List[dict],
@@ -164,8 +184,7 @@ def official_waymo_metrics(preds: List[dict],
         dict[str, float]: Keys as :func:`waymo_detection_metrics`.
     """
     cutoffs = SCORE_CUTOFFS if score_cutoffs is None else score_cutoffs
-    return run_official_op(preds, gts, [iou_thrs], python,
-                           cutoffs)[0]['metrics']
+    return run_official_op(preds, gts, [iou_thrs], python, cutoffs)[0]
 
 
 def _rename_official(raw: Dict[str, list],

@@ -24,17 +24,18 @@ import tempfile
 import time
 from typing import Dict, List, Optional, Sequence
 
-from .waymo_mono_metric import MonoDGPWaymoMetric, metric_key
-from .waymo_official_op import run_official_op
+from projects.MonoDGP.monodgp.evaluation.waymo_mono_metric import (
+    MonoDGPWaymoMetric, metric_key)
+from projects.MonoDGP.monodgp.evaluation.waymo_official_op import (
+    prepare_op_run, read_op_run)
 from .waymo_synthetic import synthetic_waymo_frames, synthetic_waymo_infos
 
 __all__ = ['benchmark_waymo_eval', 'time_plugin_metric']
 
 #: Repository root (for the child's import path).
-_ROOT = osp.abspath(osp.join(osp.dirname(__file__), *(['..'] * 4)))
-_CHILD = ('import sys; from projects.MonoDGP.monodgp.evaluation.'
-          'waymo_eval_benchmark import time_plugin_metric; '
-          'time_plugin_metric(*sys.argv[1:])')
+_ROOT = osp.abspath(osp.join(osp.dirname(__file__), *(['..'] * 3)))
+_CHILD = ('import sys; from projects.MonoDGP.benchmarks.waymo_eval import '
+          'time_plugin_metric; time_plugin_metric(*sys.argv[1:])')
 _OTHER_IOU_THR = 0.5
 
 
@@ -57,7 +58,7 @@ def time_plugin_metric(ann_file: str, results_file: str, out_file: str,
     import torch
     from mmengine.logging import MMLogger
     torch.set_num_threads(1)
-    MMLogger.get_instance('waymo_eval_benchmark', log_level='WARNING')
+    MMLogger.get_instance('waymo_eval', log_level='WARNING')
     thrs = tuple(float(t) for t in vehicle_iou_thrs.split(','))
     with open(results_file, 'rb') as f:
         results = pickle.load(f)
@@ -75,6 +76,41 @@ def time_plugin_metric(ann_file: str, results_file: str, out_file: str,
     with open(out_file, 'w') as f:
         json.dump(dict(seconds=seconds, metrics=metrics,
                        rss_before_mb=rss_before, rss_peak_mb=rss_peak), f)
+
+
+#: Runs the plugin's op script (argv: SCRIPT NPZ OUT) with every
+#: ``detection_metrics`` call timed, TensorFlow's start-up left out, and
+#: writes those seconds and the process's peak memory to ``OUT.timing``.
+_TIMING_WRAPPER = r'''
+import json, resource, runpy, sys, time
+from waymo_open_dataset.metrics.ops import py_metrics_ops
+op, seconds = py_metrics_ops.detection_metrics, []
+def timed(*args, **kwargs):
+    start = time.perf_counter()
+    out = op(*args, **kwargs)
+    seconds.append(time.perf_counter() - start)
+    return out
+py_metrics_ops.detection_metrics = timed
+sys.argv = sys.argv[1:]
+runpy.run_path(sys.argv[0], run_name='__main__')
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+json.dump(dict(seconds=seconds, rss_peak_mb=peak),
+          open(sys.argv[-1] + '.timing', 'w'))
+'''
+
+
+def _timed_official_op(preds, gts, thr_sets, python, cpus):
+    """The official op's metrics per threshold set and its ``seconds`` per
+    call and ``rss_peak_mb``, in a child pinned to ``cpus``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        script, npz, out = prepare_op_run(tmp, preds, gts, thr_sets)
+        wrapper = osp.join(tmp, 'timed.py')
+        with open(wrapper, 'w') as f:
+            f.write(_TIMING_WRAPPER)
+        subprocess.run([python, wrapper, script, npz, out], check=True,
+                       capture_output=True, preexec_fn=_pin(cpus))
+        with open(out + '.timing') as f:
+            return read_op_run(out, thr_sets), json.load(f)
 
 
 def _pin(cpus: Optional[Sequence[int]]):
@@ -141,15 +177,12 @@ def benchmark_waymo_eval(num_frames: int = 13000,
             thr_sets = [{1: t, 2: _OTHER_IOU_THR, 4: _OTHER_IOU_THR}
                         for t in vehicle_iou_thrs]
             start = time.perf_counter()
-            outs = run_official_op(preds, gts, thr_sets, waymo_venv_python,
-                                   preexec_fn=_pin(cpus))
+            outs, timing = _timed_official_op(preds, gts, thr_sets,
+                                              waymo_venv_python, cpus)
             report['official'] = dict(
-                seconds=[out['seconds'] for out in outs],
-                wall_seconds=time.perf_counter() - start,
-                rss_peak_mb=outs[0]['peak_rss_mb'])
+                timing, wall_seconds=time.perf_counter() - start)
             report['max_abs_diff'] = [
-                _max_abs_diff(report['plugin']['metrics'], out['metrics'],
-                              thr)
+                _max_abs_diff(report['plugin']['metrics'], out, thr)
                 for out, thr in zip(outs, vehicle_iou_thrs)
             ]
     return report

@@ -51,8 +51,8 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
-from ..angles import wrap_angle
-from ..kitti_io import CALIB_KEYS, format_calib
+from projects.MonoDGP.monodgp.angles import wrap_angle
+from projects.MonoDGP.monodgp.kitti_io import CALIB_KEYS, format_calib
 
 __all__ = [
     'IMAGE_WIDTH', 'IMAGE_HEIGHT', 'CAMERA_HEIGHT', 'CLASS_NAMES',

@@ -1,21 +1,30 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""Small evaluation sets with the official op's recorded outputs.
+"""Small evaluation sets with the official op's recorded outputs (the
+fixture ``tests/data/waymo/official_op_cases.*`` and its recorder).
 
-Lets the test suite compare :func:`waymo_detection_metrics` with the
-official Waymo metric op without TensorFlow: :func:`record_official_cases`
-runs the op (side venv, :mod:`.waymo_official_op`) on the probe sets of
-:mod:`.waymo_synthetic` and writes their inputs (npz, float32 as the op
-reads them) and outputs (JSON); :func:`load_official_cases` reads them
-back.
+Lets the test suite compare ``waymo_detection_metrics`` with the official
+Waymo metric op without TensorFlow: :func:`record_official_cases` runs the
+op (side venv, ``evaluation/waymo_official_op.py``) on the probe sets of
+``benchmarks/waymo_synthetic.py`` and writes their inputs (npz, float32 as
+the op reads them) and outputs (JSON); :func:`load_official_cases` reads
+them back. To record them again::
+
+    python tests/waymo_official_cases.py --waymo-venv-python PATH
 """
+import argparse
 import json
+import os.path as osp
+import sys
 from typing import Dict, List, Tuple
 
 import numpy as np
 
-from .waymo_official_op import run_official_op
-from .waymo_synthetic import (official_probe_cases, synthetic_tie_frames,
-                              synthetic_waymo_frames)
+# the recorder runs as a script from anywhere: the repository importable
+sys.path.insert(1, osp.dirname(osp.dirname(osp.abspath(__file__))))
+from projects.MonoDGP.benchmarks.waymo_synthetic import (  # noqa: E402
+    official_probe_cases, synthetic_tie_frames, synthetic_waymo_frames)
+from projects.MonoDGP.monodgp.evaluation.waymo_official_op import \
+    run_official_op  # noqa: E402
 
 __all__ = ['official_cases', 'record_official_cases', 'load_official_cases']
 
@@ -71,9 +80,9 @@ def record_official_cases(npz_path: str, json_path: str,
     for name, (preds, gts, thrs) in official_cases().items():
         for (prefix, keys), frames in zip(_FIELDS, (preds, gts)):
             arrays.update(_flatten(name, frames, prefix, keys))
-        out = run_official_op(preds, gts, [thrs], python)[0]
+        metrics = run_official_op(preds, gts, [thrs], python)[0]
         outputs[name] = dict(iou_thrs={str(k): v for k, v in thrs.items()},
-                             metrics=out['metrics'])
+                             metrics=metrics)
     np.savez_compressed(npz_path, **arrays)
     with open(json_path, 'w') as f:
         json.dump(dict(op='waymo-open-dataset-tf-2-12-0 1.6.7, '
@@ -115,3 +124,25 @@ def load_official_cases(
         thrs = {int(k): v for k, v in out['iou_thrs'].items()}
         cases[name] = (sides[0], sides[1], thrs, out['metrics'])
     return cases
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(
+        description='Record the official Waymo op on the test probe sets')
+    parser.add_argument('--waymo-venv-python', required=True,
+                        help='python of a venv with waymo-open-dataset')
+    parser.add_argument('--out-dir', default=osp.join(
+        osp.dirname(osp.abspath(__file__)), 'data', 'waymo'),
+                        help='where official_op_cases.npz / .json go')
+    args = parser.parse_args(argv)
+    outputs = record_official_cases(
+        osp.join(args.out_dir, 'official_op_cases.npz'),
+        osp.join(args.out_dir, 'official_op_cases.json'),
+        args.waymo_venv_python)
+    for name, metrics in outputs.items():
+        print(f'{name}: {len(metrics)} metrics, Vehicle/L1 AP3D '
+              f'{metrics["Vehicle/L1 AP3D"]:.6f}')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """The benchmark's synthetic batches (``analysis/synthetic_batch.py``): the
 metainfo every model reads."""
-from projects.MonoDGP.monodgp.analysis import synthetic_batch
+from projects.MonoDGP.benchmarks import synthetic_batch
 
 
 def test_samples_carry_the_peer_metainfo():

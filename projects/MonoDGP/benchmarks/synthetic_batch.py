@@ -65,7 +65,7 @@ def trans_mat_stride(model) -> int:
     """The stride of the ``trans_mat`` that ``model`` reads: 1 for MonoDGP
     (original -> input pixels; the synthetic original is the input),
     :data:`HEATMAP_STRIDE` for the centre-heatmap heads (image -> heatmap)."""
-    from ..monodgp import MonoDGP
+    from projects.MonoDGP.monodgp.monodgp import MonoDGP
     return 1 if isinstance(model, MonoDGP) else HEATMAP_STRIDE
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from model_utils import REPO, run_tool_script
-from projects.MonoDGP.monodgp.demo_data import synthetic_kitti as sk
+from projects.MonoDGP.demo import synthetic_kitti as sk
 
 REPO_ROOT = Path(REPO)
 TOOL = 'dataset_converters/create_demo_data.py'

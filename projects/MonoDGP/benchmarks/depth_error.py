@@ -13,7 +13,7 @@ from typing import Dict, List, Sequence
 
 import numpy as np
 
-from ..kitti_io import MONO3D_CLASSES
+from projects.MonoDGP.monodgp.kitti_io import MONO3D_CLASSES
 
 __all__ = ['CLASSES', 'PREFIX', 'COLUMNS', 'move_along_rays',
            'instances_as_result', 'noisy_car_predictions', 'depth_error_ap',
@@ -122,7 +122,7 @@ def depth_error_ap(ann_file: str, sigmas: Sequence[float],
     """
     from mmengine.fileio import load
 
-    from ..evaluation import MonoDGPKittiMetric
+    from projects.MonoDGP.monodgp.evaluation import MonoDGPKittiMetric
     infos = load(ann_file)['data_list']
     # mmdet3d's KittiMetric scoring, with the CPU rotated IoU
     metric = MonoDGPKittiMetric(

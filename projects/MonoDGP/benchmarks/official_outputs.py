@@ -23,13 +23,13 @@ import torch
 
 __all__ = ['DEFAULT_CONFIG', 'DEFAULT_ATOL', 'STAGE_ORDER', 'to_cpu',
            'max_abs_diff', 'Recorder', 'perturb_official', 'write_golden',
-           'build_plugin_model', 'load_golden', 'make_data_samples',
+           'load_golden', 'make_data_samples',
            'run_plugin', 'class_permutation', 'output_pairs', 'compare']
 
 #: the official recipe (its model and its decode), whose weights the golden
-#: files hold
+#: files hold (this folder is the repository's, never installed)
 DEFAULT_CONFIG = osp.join(
-    osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__)))), 'configs',
+    osp.dirname(osp.dirname(osp.abspath(__file__))), 'configs',
     'monodgp_kitti.py')
 #: largest difference of an output that counts as equal
 DEFAULT_ATOL = 1e-4
@@ -227,15 +227,6 @@ def write_golden(out_path: str, harness: str, perturb_seed=None,
 
 
 # ------------------------------------------------------ plugin side (check)
-def build_plugin_model(config: str = DEFAULT_CONFIG):
-    """The plugin model of ``config`` (the converter's builder; no weights
-    are loaded)."""
-    import projects.MonoDGP.monodgp  # noqa: F401
-    from projects.MonoDGP.monodgp.official_checkpoint import \
-        build_plugin_model as build
-    return build(config)
-
-
 def load_golden(path: str) -> dict:
     """Read a golden file onto the CPU (tensors and containers only; older
     goldens stored torch's version string as a ``TorchVersion``)."""
@@ -314,9 +305,9 @@ def run_plugin(golden: dict, config: str = DEFAULT_CONFIG):
         intermediates)``: the dict of ``model._forward``, the dict of
         ``model.forward_transformer`` and the recorded stage tensors.
     """
-    model = build_plugin_model(config)
     from projects.MonoDGP.monodgp.official_checkpoint import (
-        convert_state_dict, extract_state_dict)
+        build_plugin_model, convert_state_dict, extract_state_dict)
+    model = build_plugin_model(config)
 
     state_dict = convert_state_dict(
         extract_state_dict(golden), model.state_dict())

@@ -15,8 +15,8 @@ from collections import defaultdict
 
 import numpy as np
 
-from ..angles import wrap_angle
-from ..kitti_io import EVAL_CLASSES
+from projects.MonoDGP.monodgp.angles import wrap_angle
+from projects.MonoDGP.monodgp.kitti_io import EVAL_CLASSES
 from .synthetic_batch import ORI_SHAPE, P2
 
 __all__ = ['CLASSES', 'project_boxes', 'random_objects', 'make_anno',

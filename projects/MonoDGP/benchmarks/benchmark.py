@@ -264,7 +264,7 @@ def backend_runner(model, backend, settings, cfg, inputs, samples, workdir):
     ``openvino`` export the model into ``workdir`` and time a session run
     plus the decoding of every image (``*-int8``: of the quantized graph).
     """
-    from ..precision import BF16
+    from projects.MonoDGP.monodgp.precision import BF16
     if backend.endswith('-fused'):
         from mmcv.cnn import fuse_conv_bn
         fused = copy.deepcopy(model).eval()
@@ -297,8 +297,9 @@ def _no_grad_predict(model, inputs, samples):
 
 def _runtime_runner(model, backend, settings, cfg, inputs, workdir):
     """Session run + decoding of the exported ``model``."""
-    from ..deployment import (DecodeSettings, decode_detections, export_onnx,
-                              open_session, quantize_onnx)
+    from projects.MonoDGP.monodgp.deployment import (
+        DecodeSettings, decode_detections, export_onnx, open_session,
+        quantize_onnx)
     shape = tuple(settings.shape)
     path = export_onnx(
         model,
@@ -403,7 +404,7 @@ def count_macs(model, settings):
     CPU sampler (a custom autograd function); the fallback computes the
     same values with ops they count, so MACs do not depend on the sampler.
     """
-    from ..layers import use_cpu_sampler
+    from projects.MonoDGP.monodgp.layers import use_cpu_sampler
     with use_cpu_sampler(model, 'grid_sample'):
         return _count_macs(model, settings)
 

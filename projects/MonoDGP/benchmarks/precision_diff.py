@@ -21,7 +21,8 @@ def frame_batch(model, image, calib):
     """The normalised input and samples of a real frame."""
     from mmengine.dataset import Compose, pseudo_collate
 
-    from ..apis import build_pipeline_input, load_cam2img
+    from projects.MonoDGP.monodgp.apis import (build_pipeline_input,
+                                               load_cam2img)
     pipeline = Compose(model.cfg.test_dataloader.dataset.pipeline)
     data = pipeline(build_pipeline_input(image, load_cam2img(calib)))
     data = model.data_preprocessor(pseudo_collate([data]), False)
@@ -30,7 +31,7 @@ def frame_batch(model, image, calib):
 
 def differences(model, inputs, samples):
     """fp32 vs bf16 raw outputs of the last 3D decoder layer."""
-    from ..precision import BF16, FP32
+    from projects.MonoDGP.monodgp.precision import BF16, FP32
     outs = {}
     for precision in (FP32, BF16):
         model.inference_precision = precision
@@ -46,8 +47,8 @@ def differences(model, inputs, samples):
 
 def backend_differences(model, backend, inputs, samples):
     """torch fp32 vs an exported graph in ``backend``, same input."""
-    from ..deployment import (GraphFeeder, export_onnx, open_session,
-                              torch_outputs)
+    from projects.MonoDGP.monodgp.deployment import (
+        GraphFeeder, export_onnx, open_session, torch_outputs)
     shape = tuple(inputs['imgs'].shape[-2:])
     feeds = GraphFeeder(model.cfg, shape).graph_inputs(inputs['imgs'],
                                                        samples)

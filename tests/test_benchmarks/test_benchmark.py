@@ -4,7 +4,7 @@ expands to, what the official timing and the runtime backends need."""
 import pytest
 
 from model_utils import PEERS, fake_official
-from projects.MonoDGP.monodgp.analysis import benchmark
+from projects.MonoDGP.benchmarks import benchmark
 
 
 def test_expand_configs_skips_bases():

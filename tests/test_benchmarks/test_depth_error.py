@@ -7,7 +7,7 @@ import numpy as np
 import torch
 from mmdet3d.structures import CameraInstance3DBoxes
 
-from projects.MonoDGP.monodgp.analysis import depth_error
+from projects.MonoDGP.benchmarks import depth_error
 
 
 def test_move_along_rays_keeps_the_projected_centre():

@@ -41,16 +41,10 @@ def quiet_mmengine():
 
 
 def load_config(path, options=()):
-    """The config with ``options`` (``KEY=VALUE`` strings) merged,
-    pretrained weights off and its custom imports done."""
-    from mmengine.config import Config, DictAction
-    from mmengine.utils import import_modules_from_strings
-    cfg = Config.fromfile(path)
-    for option in options:
-        key, value = option.split('=', 1)
-        cfg.merge_from_dict({key: DictAction._parse_iterable(value)})
-    if cfg.get('custom_imports'):
-        import_modules_from_strings(**cfg.custom_imports)
+    """The config of the plugin's loader (``KEY=VALUE`` ``options``
+    merged) with pretrained weights off (the benchmarks never download)."""
+    from projects.MonoDGP.monodgp.apis.config import load_config as load
+    cfg = load(path, options)
     _drop_pretrained(cfg.model)
     return cfg
 
