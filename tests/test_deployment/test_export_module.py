@@ -25,10 +25,11 @@ def test_graph_has_standard_ops_only(exported):
     graph = onnx.load(exported['onnx']).graph
     ops = [node.op_type for node in graph.node]
     domains = {node.domain for node in graph.node}
-    # one GridSample per deformable attention, for all its levels (atlas)
+    # one GridSample per level of every deformable attention (mmcv's
+    # grid_sample sampler)
     attentions = [m for m in exported['model'].modules()
                   if hasattr(m, 'cpu_sampler')]
     assert len(attentions) > 0
-    assert ops.count('GridSample') == len(attentions)
+    assert ops.count('GridSample') == sum(m.num_levels for m in attentions)
     assert domains <= {'', 'ai.onnx'}  # no custom op
     assert [o.name for o in graph.output] == list(OUTPUT_NAMES)

@@ -3,9 +3,10 @@
 training step (data preprocessor, loss, backward, optimizer step) and a
 predict step of the default config run with parameters and data on a
 fake CUDA device (``fake_cuda_utils``), so that a CPU tensor meeting a
-CUDA one fails here rather than on the first GPU that runs it. The bf16
-runs trace the bf16 code path's devices; its autocast itself needs CUDA
-and is off here (``tools/gpu_check.py`` checks it on a GPU)."""
+CUDA one fails here rather than on the first GPU that runs it, and the
+training step reads the device only where it must. The bf16 predict run
+traces the bf16 code path's devices; its autocast itself needs CUDA and is
+off here (``tools/misc/gpu_check.py`` checks it on a GPU)."""
 import os.path as osp
 
 import pytest
@@ -51,10 +52,8 @@ def _outside_cpu_steps(islands):
             if not any(step in where for step in CPU_STEPS)]
 
 
-@pytest.mark.parametrize('precision', ['fp32', 'bf16'])
-def test_training_step_stays_on_the_device(model, precision):
+def test_training_step_stays_on_the_device(model):
     from projects.MonoDGP.monodgp.engine import MonoDGPAdamW
-    model.train_precision = precision
     model.train()
     optimizer = MonoDGPAdamW(model.parameters(), lr=1e-4, weight_decay=1e-4)
     with FakeCudaMode() as mode:
@@ -74,7 +73,7 @@ def test_training_step_stays_on_the_device(model, precision):
 
 #: CPU code that runs here only because the fake CUDA tensors are CPU ones:
 #: on a GPU mmcv's deformable-attention kernel samples instead
-CPU_ONLY_CODE = ('sparse_deformable_sampling.py', 'atlas_deformable_sampling')
+CPU_ONLY_CODE = ('sparse_deformable_sampling.py', )
 #: every wait of the host for the device in a training step: one copy of
 #: all decoder layers' cost matrices to the Hungarian solver, one of the
 #: logged loss values
@@ -90,7 +89,6 @@ def test_training_step_waits_for_the_device_twice(model):
     from mmengine.optim import OptimWrapper
 
     from projects.MonoDGP.monodgp.engine import MonoDGPAdamW
-    model.train_precision = 'fp32'
     model.train()
     wrapper = OptimWrapper(
         MonoDGPAdamW(model.parameters(), lr=1e-4, weight_decay=1e-4))

@@ -1,12 +1,11 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""The bfloat16 switches (``model.inference_precision``,
-``model.train_precision``).
+"""The bfloat16 inference switch (``model.inference_precision``) and the
+float32 parts under any autocast (``precision.py``).
 
 A randomly initialised ResNet-18 MonoDGP on a 128x256 input: bf16 outputs
 are float32 and near the fp32 ones, the float32 regions of
 ``precision.py`` really compute in float32 under autocast, fp32 is
-untouched, the inference switch leaves training alone, and a bf16 training
-step gives float32 losses near fp32's and finite gradients. Under any
+untouched, the inference switch leaves training alone. Under any
 autocast (``--amp``'s float16, bfloat16) the head, the matching and the
 35 loss terms stay float32: with logits of +-20 they stay finite and give
 fp32's matches.
@@ -46,9 +45,8 @@ def test_unknown_precision_refused():
     set_scope()
     cfg = model_cfg()
     cfg.backbone.depth = 18
-    for key in ('inference_precision', 'train_precision'):
-        with pytest.raises(ValueError, match='precision must be one of'):
-            MODELS.build(dict(cfg, **{key: 'fp16'}))
+    with pytest.raises(ValueError, match='precision must be one of'):
+        MODELS.build(dict(cfg, inference_precision='fp16'))
 
 
 def test_bf16_outputs_float32_and_near_fp32(model):
@@ -147,44 +145,6 @@ def test_inference_switch_leaves_training_fp32(model):
         model.eval()
     assert dtypes == [torch.float32]
     assert all(torch.isfinite(v).all() for v in losses.values())
-
-
-def _train_losses(model, precision):
-    """Losses and gradients of one training step at ``precision``."""
-    model.train()
-    model.train_precision = precision
-    try:
-        model.zero_grad()
-        torch.manual_seed(0)  # the same dropout masks
-        with conv1_dtypes(model) as dtypes:
-            inputs, samples = make_batch((2, ))
-            losses = model.loss(inputs, samples)
-        sum(losses.values()).backward()
-        grads = {name: p.grad.clone() for name, p in model.named_parameters()
-                 if p.grad is not None}
-    finally:
-        model.train_precision = FP32
-        model.zero_grad()
-        model.eval()
-    return losses, grads, dtypes
-
-
-def test_bf16_training_step(model):
-    fp32, fp32_grads, fp32_dtypes = _train_losses(model, FP32)
-    bf16, bf16_grads, bf16_dtypes = _train_losses(model, BF16)
-    assert fp32_dtypes == [torch.float32]
-    assert bf16_dtypes == [torch.bfloat16]
-    assert bf16.keys() == fp32.keys()
-    for key, value in bf16.items():
-        assert value.dtype == torch.float32, key
-        assert torch.isfinite(value).all(), key
-    total_32 = float(sum(fp32.values()).detach())
-    total_16 = float(sum(bf16.values()).detach())
-    assert total_16 != total_32  # really another precision
-    assert abs(total_16 - total_32) < 0.05 * abs(total_32)
-    assert bf16_grads.keys() == fp32_grads.keys()
-    assert all(torch.isfinite(g).all() for g in bf16_grads.values())
-    assert all(g.dtype == torch.float32 for g in bf16_grads.values())
 
 
 @pytest.mark.skipif(not os.path.exists('/proc/cpuinfo'),

@@ -101,7 +101,7 @@ def test_failing_config_is_reported_and_the_run_goes_on(tmp_path):
 
 
 def test_every_backend_gets_a_row(tmp_path):
-    backends = ['torch', 'torch-bf16', 'torch-fused'] + [
+    backends = ['torch', 'torch-bf16', 'torch-fused', 'torch-grid-sample'] + [
         name for name in ('onnxruntime', 'openvino', 'openvino-int8')
         if importlib.util.find_spec(name.split('-')[0])
         and importlib.util.find_spec('onnx')
@@ -167,6 +167,25 @@ def test_official_training_step_beside_the_plugin(tmp_path):
     assert official['train_step_times_s'] == [40.0, 41.0] * 2
     assert official['train_step_median_s'] == 40.5
     step = json.loads(out.read_text())['results'][SMALL]['train_steps']['1']
-    assert '| official MonoDGP | 40.50 / 40.00 / 41.00 | 1.00 |' \
+    assert '| official MonoDGP | | 40.50 / 40.00 / 41.00 | 1.00 |' \
         in proc.stdout
     assert f"| {step['median_s'] / 40.5:.2f} |" in proc.stdout
+
+
+def test_the_sparse_sampler_beside_the_one_it_replaces(tmp_path):
+    """``torch-grid-sample`` times inference and the training step with
+    mmcv's fallback sampler, beside the default sparse one, in one run."""
+    out = tmp_path / 'bench.json'
+    proc = run_tool_script(TOOL, SMALL, *TINY, '--no-flops', '--train-batch',
+                           '1', '--train-runs', '1', '--json', out,
+                           '--backend', 'torch', 'torch-grid-sample')
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())['results'][SMALL]
+    assert list(result['backends']) == ['torch', 'torch-grid-sample']
+    steps = result['train_steps_by_backend']
+    assert list(steps) == ['torch', 'torch-grid-sample']
+    for backend, by_batch in steps.items():
+        median = by_batch['1']['median_s']
+        assert median > 0
+        assert (f'| monodgp_r18_kitti.py | {backend} | {median:.2f} / '
+                in proc.stdout)

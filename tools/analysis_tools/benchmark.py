@@ -201,24 +201,31 @@ def latency_table(results, official=None):
     return '\n'.join(rows)
 
 
-def train_table(results, official):
-    """The training step of each config beside the official one."""
-    batch = official['train_batch']
+def train_table(results, batch, official=None):
+    """The training step at ``batch`` of each config and training backend
+    (the CPU sampler: ``torch`` sparse, ``torch-grid-sample`` mmcv's),
+    beside the official one when timed."""
     rows = [
-        f'| config | train step bs{batch} median / min / max (s) | ratio to '
-        'official (median) |', '|---|---|---|'
+        f'| config | backend | train step bs{batch} median / min / max (s) '
+        '| ratio to official (median) |', '|---|---|---|---|'
     ]
-
-    rows.append('| official MonoDGP | '
-                f"{_spread(official, 'train_step_', '.2f')} | 1.00 |")
-    if 'train_step_median_before_s' in official:
-        rows.append(_before_after_row(official, 'train_step_', '.2f', ''))
+    if official:
+        rows.append('| official MonoDGP | | '
+                    f"{_spread(official, 'train_step_', '.2f')} | 1.00 |")
+        if 'train_step_median_before_s' in official:
+            rows.append(_before_after_row(official, 'train_step_', '.2f',
+                                          ' |'))
     for r in results:
-        timed = r.get('train_steps', {}).get(str(batch))
-        if timed and 'median_s' in timed:
-            ratio = timed['median_s'] / official['train_step_median_s']
-            rows.append(f"| {osp.basename(r['config'])} | "
-                        f"{_spread(timed, fmt='.2f')} | {ratio:.2f} |")
+        by_backend = r.get('train_steps_by_backend') or {
+            'torch': r.get('train_steps', {})}
+        for backend, steps in by_backend.items():
+            timed = steps.get(str(batch))
+            if not timed or 'median_s' not in timed:
+                continue
+            ratio = '-' if not official else \
+                f"{timed['median_s'] / official['train_step_median_s']:.2f}"
+            rows.append(f"| {osp.basename(r['config'])} | {backend} | "
+                        f"{_spread(timed, fmt='.2f')} | {ratio} |")
     return '\n'.join(rows)
 
 
@@ -255,8 +262,15 @@ def main(argv=None):
     print(markdown_table(list(results.values())))
     if official or len(args.backend) > 1 or args.backend != ['torch']:
         print('\n' + latency_table(list(results.values()), official))
+    several_train_backends = any(
+        len(r.get('train_steps_by_backend', {})) > 1
+        for r in results.values())
     if official and 'train_step_median_s' in official:
-        print('\n' + train_table(list(results.values()), official))
+        print('\n' + train_table(list(results.values()),
+                                 official['train_batch'], official))
+    elif several_train_backends and args.train_batch:
+        print('\n' + train_table(list(results.values()),
+                                 args.train_batch[0]))
     print('\n' + ', '.join(f'{k}={v}' for k, v in env.items()))
     if args.json:
         os.makedirs(osp.dirname(osp.abspath(args.json)), exist_ok=True)

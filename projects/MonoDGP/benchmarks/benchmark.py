@@ -80,6 +80,7 @@ import numpy as np
 import psutil
 import torch
 
+from projects.MonoDGP.monodgp.layers import use_cpu_sampler
 from .machine import cpu_model
 from .model_calls import (MONOFLEX_NOTE, TensorForward, build_model,
                           build_optim_wrapper, count_params, load_config,
@@ -87,7 +88,8 @@ from .model_calls import (MONOFLEX_NOTE, TensorForward, build_model,
 from .synthetic_batch import camera, make_batch, trans_mat_stride
 
 __all__ = [
-    'BACKENDS', 'OFFICIAL_SHAPE', 'BenchmarkSettings', 'expand_configs',
+    'BACKENDS', 'TRAIN_BACKENDS', 'OFFICIAL_SHAPE', 'BenchmarkSettings',
+    'expand_configs',
     'PeakMemory', 'time_calls', 'measure_latency', 'backend_runner',
     'measure_training', 'count_macs', 'count_macs_torch', 'profile',
     'benchmark_config', 'official_latency', 'official_train_step',
@@ -97,8 +99,11 @@ __all__ = [
 #: what runs inference: torch fp32, torch bf16 autocast (each also with the
 #: batch norms folded into the convolutions), exported graphs
 BACKENDS = ('torch', 'torch-bf16', 'torch-fused', 'torch-bf16-fused',
-            'onnxruntime', 'openvino', 'openvino-bf16', 'onnxruntime-int8',
-            'openvino-int8')
+            'torch-grid-sample', 'onnxruntime', 'openvino', 'openvino-bf16',
+            'onnxruntime-int8', 'openvino-int8')
+#: Backends whose training step is timed too: the default CPU sampler
+#: (sparse) beside the mmcv fallback it replaces.
+TRAIN_BACKENDS = ('torch', 'torch-grid-sample')
 #: Suffix of the backends that run the INT8-quantized graph.
 INT8_SUFFIX = '-int8'
 #: the only input the official harness times (batch 1, KITTI-shaped)
@@ -259,7 +264,8 @@ def _require_monodgp(model, backend):
 def backend_runner(model, backend, settings, cfg, inputs, samples, workdir):
     """A no-argument callable that runs one inference with ``backend``.
 
-    ``torch-bf16`` switches ``model.inference_precision`` for the block;
+    ``torch-bf16`` switches ``model.inference_precision`` for the block,
+    ``torch-grid-sample`` the CPU sampler to mmcv's fallback;
     ``*-fused`` run a copy with the batch norms folded; ``onnxruntime`` /
     ``openvino`` export the model into ``workdir`` and time a session run
     plus the decoding of every image (``*-int8``: of the quantized graph).
@@ -277,6 +283,10 @@ def backend_runner(model, backend, settings, cfg, inputs, samples, workdir):
         yield lambda: _no_grad_predict(model, inputs, samples)
         return
     _require_monodgp(model, backend)
+    if backend == 'torch-grid-sample':
+        with use_cpu_sampler(model, 'grid_sample'):
+            yield lambda: _no_grad_predict(model, inputs, samples)
+        return
     if backend == 'torch-bf16':
         saved = model.inference_precision
         model.inference_precision = BF16
@@ -343,12 +353,20 @@ def _fits(device, estimate_mb):
     return estimate_mb * 2**20 < 0.8 * psutil.virtual_memory().available
 
 
-def measure_training(model, cfg, settings):
-    """Training-step time and peak memory per batch size.
+def measure_training(model, cfg, settings, backend='torch'):
+    """Training-step time and peak memory per batch size, with the CPU
+    sampler of ``backend`` (one of :data:`TRAIN_BACKENDS`).
 
     A batch is skipped where the previous batch's peak, scaled linearly,
     would not fit; an out-of-memory error is recorded, not raised.
     """
+    sampler = contextlib.nullcontext() if backend == 'torch' else \
+        use_cpu_sampler(model, 'grid_sample')
+    with sampler:
+        return _measure_training(model, cfg, settings)
+
+
+def _measure_training(model, cfg, settings):
     results = {}
     optim_wrapper = build_optim_wrapper(model, cfg)
     model.train()
@@ -404,7 +422,6 @@ def count_macs(model, settings):
     CPU sampler (a custom autograd function); the fallback computes the
     same values with ops they count, so MACs do not depend on the sampler.
     """
-    from projects.MonoDGP.monodgp.layers import use_cpu_sampler
     with use_cpu_sampler(model, 'grid_sample'):
         return _count_macs(model, settings)
 
@@ -557,9 +574,17 @@ def benchmark_config(path, settings):
         result.update(count_macs(model, settings))
     result['train_step_median_s'] = None
     if not settings.no_train and settings.train_batch:
-        steps = measure_training(model, cfg, settings)
-        result['train_steps'] = {str(b): v for b, v in steps.items()}
-        first = steps.get(settings.train_batch[0], {})
+        train_backends = [b for b in settings.backend
+                          if b in TRAIN_BACKENDS] or ['torch']
+        if not hasattr(model, 'inference_precision'):  # not MonoDGP
+            train_backends = ['torch']
+        by_backend = {}
+        for backend in train_backends:
+            steps = measure_training(model, cfg, settings, backend)
+            by_backend[backend] = {str(b): v for b, v in steps.items()}
+        result['train_steps'] = by_backend[train_backends[0]]
+        result['train_steps_by_backend'] = by_backend
+        first = result['train_steps'].get(str(settings.train_batch[0]), {})
         result['train_step_median_s'] = first.get('median_s')
     if settings.profile:
         name = osp.splitext(osp.basename(path))[0]

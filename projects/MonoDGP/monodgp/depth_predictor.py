@@ -12,12 +12,12 @@ from typing import Dict, List, Optional
 import torch
 import torch.nn.functional as F
 from mmcv.cnn import ConvModule
-from mmdet.models.layers import DetrTransformerEncoder
 from mmdet3d.registry import MODELS
 from mmengine.model import BaseModule
 from torch import Tensor
 
 from .depth_bins import lid_bin_values
+from .layers import DepthEncoder
 from .precision import float32
 
 __all__ = ['MonoDGPDepthPredictor']
@@ -41,7 +41,8 @@ class MonoDGPDepthPredictor(BaseModule):
             Defaults to 80.
         depth_min (float): Defaults to 1e-3.
         depth_max (float): Defaults to 60.
-        encoder (dict): Config of ``mmdet.DetrTransformerEncoder``.
+        encoder (dict): Config of ``mmdet.DetrTransformerEncoder`` (built as
+            :class:`~.layers.DepthEncoder`).
         norm_cfg (dict): Norm of the convs.
         init_cfg (dict, optional): Initialisation config.
     """
@@ -86,7 +87,7 @@ class MonoDGPDepthPredictor(BaseModule):
         self.depth_head = torch.nn.Sequential(
             conv(3, act=dict(type='ReLU')), conv(3, act=dict(type='ReLU')))
         self.depth_classifier = torch.nn.Conv2d(embed_dims, num_bins + 1, 1)
-        self.depth_encoder = DetrTransformerEncoder(**encoder)
+        self.depth_encoder = DepthEncoder(**encoder)
 
     def weighted_depth(self, depth_logits: Tensor) -> Tensor:
         """Softmax-weighted bin depth.

@@ -36,8 +36,7 @@ from torch import Tensor, nn
 from torch.nn.init import normal_
 
 from .layers import (DepthGuidedDecoder3D, VisualDecoder2D, VisualEncoder,
-                     attention_outputs_only, group_self_attn_mask,
-                     use_cpu_dropout)
+                     group_self_attn_mask)
 from .monodgp_head import original_cam2img
 from .precision import FP32, autocast, check_precision, float32, to_float32
 
@@ -76,11 +75,6 @@ class MonoDGP(Base3DDetector):
             code) or ``'bf16'``: bfloat16 autocast of the network at
             inference with float32 where precision matters (see
             ``precision.py``).
-        train_precision (str): The same switch for training (the losses
-            are computed in float32 either way); ``'fp32'`` by default.
-        cpu_dropout (str): How dropout draws its masks on CPU:
-            ``'pcg64'`` (default; numpy's PCG64, see ``cpu_dropout.py``)
-            or ``'torch'`` (torch's ``bernoulli_``, as the official code).
         train_cfg, test_cfg, data_preprocessor, init_cfg: As mmdet.
     """
 
@@ -99,8 +93,6 @@ class MonoDGP(Base3DDetector):
                  num_feature_levels: int = 4,
                  group_attn_isolated: bool = False,
                  inference_precision: str = FP32,
-                 train_precision: str = FP32,
-                 cpu_dropout: str = 'pcg64',
                  train_cfg: Optional[dict] = None,
                  test_cfg: Optional[dict] = None,
                  data_preprocessor: Optional[dict] = None,
@@ -118,7 +110,6 @@ class MonoDGP(Base3DDetector):
         self.num_feature_levels = num_feature_levels
         self.group_attn_isolated = group_attn_isolated
         self.inference_precision = check_precision(inference_precision)
-        self.train_precision = check_precision(train_precision)
         self.backbone = MODELS.build(backbone)
         self.neck = MODELS.build(
             dict(neck, in_channels=self.backbone_channels()))
@@ -136,10 +127,6 @@ class MonoDGP(Base3DDetector):
         self.encoder = VisualEncoder(**encoder)
         self.decoder = decoder and VisualDecoder2D(**decoder)
         self.decoder_3d = DepthGuidedDecoder3D(**decoder_3d)
-        # nothing reads the attention maps of the depth encoder's and the
-        # decoders' multi-head attention: torch's fused kernel instead
-        attention_outputs_only(self)
-        use_cpu_dropout(self, cpu_dropout)
         self._init_layers()
 
     def backbone_channels(self) -> List[int]:
@@ -195,14 +182,13 @@ class MonoDGP(Base3DDetector):
 
     def forward_features(self, batch_inputs: Tensor,
                          batch_data_samples: list) -> Dict:
-        """:meth:`extract_feat` then :meth:`forward_transformer`, at the
-        training or the inference precision.
+        """:meth:`extract_feat` then :meth:`forward_transformer`; at
+        inference in the inference precision.
 
-        At inference, and in bf16 training, the input is channels-last
-        (oneDNN's convolutions run faster on it; same values). With
-        ``'bf16'`` the stages run under bfloat16 autocast (the float32
-        parts are listed in ``precision.py``); the returned tensors are
-        float32 either way.
+        At inference the input is channels-last (oneDNN's convolutions run
+        faster on it; same values). With ``inference_precision='bf16'`` the
+        stages run under bfloat16 autocast (the float32 parts are listed in
+        ``precision.py``); the returned tensors are float32 either way.
 
         Args:
             batch_inputs (Tensor): Has shape (bs, 3, h, w).
@@ -211,9 +197,8 @@ class MonoDGP(Base3DDetector):
         Returns:
             dict: What :meth:`forward_transformer` returns.
         """
-        precision = self.train_precision if self.training else \
-            self.inference_precision
-        if precision != FP32 or not self.training:
+        precision = FP32 if self.training else self.inference_precision
+        if not self.training:
             batch_inputs = batch_inputs.contiguous(
                 memory_format=torch.channels_last)
         with autocast(precision, batch_inputs.device.type):  # fp32: none

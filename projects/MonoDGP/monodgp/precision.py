@@ -29,11 +29,7 @@ logits overflows (mmcv's half kernel gives inf / NaN), the focal match
 cost's ``eps`` of 1e-8 underflows to 0, and mmcv's focal kernel has no
 bfloat16 at all.
 
-``train_precision='bf16'`` does the same in training (mmengine's
-``AmpOptimWrapper`` needs a GPU): the forward pass is autocast with the same
-float32 parts, the losses are computed in float32, and the gradients flow
-back through the bfloat16 ops; no loss scaling (bfloat16 has float32's
-exponent range).
+Mixed-precision training is mmengine's ``AmpOptimWrapper`` (CUDA only).
 """
 import contextlib
 import functools

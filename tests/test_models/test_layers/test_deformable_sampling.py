@@ -1,6 +1,5 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""The CPU deformable-attention samplers (sparse product, one-grid_sample
-atlas) against mmcv's fallback."""
+"""The sparse CPU deformable-attention sampler against mmcv's fallback."""
 import pytest
 import torch
 from mmcv.ops import MultiScaleDeformableAttention
@@ -8,13 +7,11 @@ from mmcv.ops.multi_scale_deform_attn import \
     multi_scale_deformable_attn_pytorch
 
 from projects.MonoDGP.monodgp.layers import (
-    MonoDGPBoxAwareDeformableAttention, multi_scale_deformable_attn_atlas,
-    multi_scale_deformable_attn_sparse, sparse_deformable_sampling)
+    MonoDGPBoxAwareDeformableAttention, multi_scale_deformable_attn_sparse,
+    sparse_deformable_sampling)
 
 SAMPLERS = pytest.mark.parametrize(
-    'sampler',
-    [multi_scale_deformable_attn_sparse, multi_scale_deformable_attn_atlas],
-    ids=['sparse', 'atlas'])
+    'sampler', [multi_scale_deformable_attn_sparse], ids=['sparse'])
 
 SHAPES = torch.tensor([[6, 10], [3, 5], [2, 3]])
 
@@ -120,8 +117,8 @@ def test_far_outside_and_edge_locations_match_mmcv(sampler):
 @pytest.mark.parametrize('padded', [False, True], ids=['', 'padded'])
 def test_attention_module_same_with_either_sampler(ref_dims, batch_first,
                                                    padded):
-    """The samplers in the module (the atlas projects the value
-    channel-first itself), with and without a key padding mask."""
+    """Both samplers in the module, with and without a key padding
+    mask."""
     torch.manual_seed(0)
     attn = MonoDGPBoxAwareDeformableAttention(
         embed_dims=16, num_heads=2, num_levels=3, num_points=2,
@@ -143,13 +140,10 @@ def test_attention_module_same_with_either_sampler(ref_dims, batch_first,
         mask[1, :60].view(6, 10)[:, 7:] = True
         kwargs['key_padding_mask'] = mask
     out_sparse = attn(**kwargs)
-    attn.cpu_sampler = 'atlas'
-    out_atlas = attn(**kwargs)
     attn.cpu_sampler = 'grid_sample'
     out_grid = attn(**kwargs)
-    assert out_sparse.shape == out_atlas.shape == query.shape
+    assert out_sparse.shape == query.shape
     torch.testing.assert_close(out_sparse, out_grid, rtol=1e-5, atol=1e-5)
-    torch.testing.assert_close(out_atlas, out_grid, rtol=1e-5, atol=1e-5)
     if padded:  # the mask changes the result
         del kwargs['key_padding_mask']
         assert not torch.allclose(out_grid, attn(**kwargs), atol=1e-3)

@@ -32,11 +32,10 @@ the original image height in the official mapping), so the graph holds no
 image-to-network mapping; the decoding (``decode.py``) maps boxes with the
 coder itself.
 
-:func:`export_onnx` traces it with deformable attention on the ``'atlas'``
-sampler (every level in one ``grid_sample``,
-``layers/atlas_deformable_sampling.py``), which ONNX has as a standard
-operator (``GridSample``, opset 16+), so ONNX Runtime and OpenVINO run the
-graph without custom ops.
+:func:`export_onnx` traces it with deformable attention on mmcv's
+``'grid_sample'`` sampler (one ``grid_sample`` per level), which ONNX has as
+a standard operator (``GridSample``, opset 16+), so ONNX Runtime and
+OpenVINO run the graph without custom ops.
 The top-k and box decoding stay outside the graph: ``decode.py``.
 """
 import inspect
@@ -68,8 +67,8 @@ OUTPUT_NAMES = ('cls_scores', 'box6d', 'size_3d', 'heading', 'depth')
 #: ONNX opset: GridSample needs 16; LayerNormalization is a single op
 #: from 17 on.
 DEFAULT_OPSET = 17
-#: Sampler that traces to standard ops (one GridSample for all levels).
-EXPORT_SAMPLER = 'atlas'
+#: Sampler that traces to standard ops (one GridSample per level).
+EXPORT_SAMPLER = 'grid_sample'
 #: KITTI P2 of the 1242x375 camera and that image's height (its original
 #: pixels per input height in the official mapping): the example camera of
 #: the trace (its values do not enter the graph's structure).
@@ -194,7 +193,8 @@ def export_onnx(model: nn.Module, path: str,
 
     The model is exported in float32 (``inference_precision`` is set to
     ``'fp32'`` for the trace) with every deformable attention on the
-    ``'atlas'`` sampler (one ``GridSample``); the model is left as it was.
+    ``'grid_sample'`` sampler (``GridSample``); the model is left as it
+    was.
 
     Args:
         model (MonoDGP): The detector (put in eval mode).

@@ -17,9 +17,6 @@ from mmdet3d.registry import MODELS
 from torch import Tensor, nn
 
 from ..precision import float32
-from .atlas_deformable_sampling import (
-    multi_scale_deformable_attn_atlas,
-    multi_scale_deformable_attn_atlas_channels_first)
 from .sparse_deformable_sampling import multi_scale_deformable_attn_sparse
 
 __all__ = [
@@ -27,16 +24,14 @@ __all__ = [
     'CPU_SAMPLERS', 'use_cpu_sampler'
 ]
 
-#: CPU implementations of the sampling, by ``cpu_sampler`` name.
+#: CPU implementations of the sampling, by ``cpu_sampler`` name: the
+#: sparse product (the default: faster, benchmark.py's ``torch`` against
+#: ``torch-grid-sample`` rows) and mmcv's grid_sample fallback (the
+#: official code's CPU path, and what tracers and ONNX export see as
+#: standard ops).
 CPU_SAMPLERS = {
     'sparse': multi_scale_deformable_attn_sparse,
-    'grid_sample': multi_scale_deformable_attn_pytorch,  # mmcv's fallback
-    'atlas': multi_scale_deformable_attn_atlas,  # one grid_sample: export
-}
-#: CPU samplers whose maps are channel-first, (bs, embed_dims, num_keys):
-#: the attention projects the value straight into that layout.
-CHANNELS_FIRST_SAMPLERS = {
-    'atlas': multi_scale_deformable_attn_atlas_channels_first,
+    'grid_sample': multi_scale_deformable_attn_pytorch,
 }
 
 
@@ -65,10 +60,10 @@ def use_cpu_sampler(model: nn.Module, sampler: str):
     """Switch every deformable attention of ``model`` to ``sampler``
     (a key of :data:`CPU_SAMPLERS`) inside the ``with`` block.
 
-    ``'grid_sample'`` (mmcv's fallback) and ``'atlas'`` (one
-    ``grid_sample`` over all levels) are the paths that tracers and ONNX
+    ``'grid_sample'`` (mmcv's fallback) is the path that tracers and ONNX
     export see as standard ops (``GridSample``); the sparse sampler is a
-    custom autograd function with a sparse product that neither can trace.
+    custom autograd function with a sparse product that neither can
+    trace.
     """
     if sampler not in CPU_SAMPLERS:
         raise ValueError(f'sampler must be one of {sorted(CPU_SAMPLERS)}, '
@@ -95,13 +90,11 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
     in mmcv. Parameters and their names are mmcv's.
 
     Args:
-        cpu_sampler (str): CPU implementation of the sampling: ``'sparse'``
-            (one CSR x dense product, the faster one on CPU: README,
-            Benchmarks), ``'grid_sample'`` (mmcv's fallback, the official
-            code's CPU path) or ``'atlas'`` (every level in one
-            ``grid_sample``, what the ONNX export traces). All compute the
-            same values up to float rounding; CUDA tensors always use
-            mmcv's kernel.
+        cpu_sampler (str): CPU implementation of the sampling, a key of
+            :data:`CPU_SAMPLERS`: ``'sparse'`` (one CSR x dense product) or
+            ``'grid_sample'`` (mmcv's fallback). Both compute the same
+            values up to float rounding; CUDA tensors always use mmcv's
+            kernel (:meth:`sample` chooses).
         **kwargs: Arguments of mmcv's ``MultiScaleDeformableAttention``.
     """
 
@@ -174,12 +167,14 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
     def sample(self, value: Tensor, spatial_shapes: Tensor,
                level_start_index: Tensor, locations: Tensor,
                weights: Tensor) -> Tensor:
-        """Bilinear sampling weighted by the attention weights.
+        """Bilinear sampling weighted by the attention weights: mmcv's
+        CUDA kernel for CUDA tensors, else the ``cpu_sampler``; the one
+        place the sampling is chosen (``use_cpu_sampler`` switches the
+        CPU one, e.g. for tracing).
 
         Args:
             value (Tensor): From :meth:`project_value`: (bs, num_keys,
-                num_heads, head_dims), or (bs, embed_dims, num_keys) for a
-                channel-first sampler.
+                num_heads, head_dims).
             spatial_shapes (Tensor): (H, W) per level, (num_levels, 2).
             level_start_index (Tensor): First key of each level.
             locations (Tensor): From :meth:`sampling_locations`.
@@ -193,21 +188,12 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
             return MultiScaleDeformableAttnFunction.apply(
                 value, spatial_shapes, level_start_index, locations, weights,
                 self.im2col_step)
-        if self._channels_first(value):
-            return CHANNELS_FIRST_SAMPLERS[self.cpu_sampler](
-                value, self.num_heads, spatial_shapes, locations, weights)
         return CPU_SAMPLERS[self.cpu_sampler](value, spatial_shapes,
                                               locations, weights)
 
-    def _channels_first(self, value: Tensor) -> bool:
-        """Whether the sampler takes the value as (bs, embed_dims,
-        num_keys)."""
-        return not value.is_cuda and \
-            self.cpu_sampler in CHANNELS_FIRST_SAMPLERS
-
     def project_value(self, value: Tensor,
                       key_padding_mask: Tensor = None) -> Tensor:
-        """The projected value, in the layout of the sampler.
+        """The projected value, split into heads.
 
         Args:
             value (Tensor): Has shape (bs, num_keys, embed_dims).
@@ -215,21 +201,9 @@ class MonoDGPBoxAwareDeformableAttention(MultiScaleDeformableAttention):
                 padding (its values become zero).
 
         Returns:
-            Tensor: (bs, num_keys, num_heads, head_dims), or (bs,
-            embed_dims, num_keys) for a channel-first sampler (the
-            projection as ``weight @ value^T``, so no copy transposes its
-            output).
+            Tensor: (bs, num_keys, num_heads, head_dims).
         """
         bs, num_keys, _ = value.shape
-        if self._channels_first(value):
-            value = torch.matmul(self.value_proj.weight,
-                                 value.transpose(1, 2))
-            value = value + self.value_proj.bias[:, None]
-            if key_padding_mask is not None:
-                # a product, not a Where, in an exported graph (the faster
-                # op in ONNX Runtime); the projected values are finite
-                value = value * (~key_padding_mask[:, None]).to(value.dtype)
-            return value
         value = self.value_proj(value)
         if key_padding_mask is not None:  # in place: value_proj's output
             value.masked_fill_(key_padding_mask[..., None], 0.0)

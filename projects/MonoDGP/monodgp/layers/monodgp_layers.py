@@ -1,5 +1,6 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
-"""MonoDGP's visual encoder, 2D visual decoder and 3D depth-guided decoder.
+"""MonoDGP's visual encoder, 2D visual decoder, 3D depth-guided decoder and
+depth encoder.
 
 Modified from mmdet 3.3.0
 ``mmdet/models/layers/transformer/deformable_detr_layers.py``. Both
@@ -10,26 +11,27 @@ samples around it with :class:`MonoDGPBoxAwareDeformableAttention`.
 from typing import List, Optional, Tuple
 
 import torch
-import torch.nn.functional as F
 from mmcv.cnn import build_norm_layer
-from mmcv.cnn.bricks.transformer import FFN, MultiheadAttention
+from mmcv.cnn.bricks.transformer import FFN
 from mmdet.models.layers import (DeformableDetrTransformerDecoder,
                                  DeformableDetrTransformerDecoderLayer,
                                  DeformableDetrTransformerEncoder,
                                  DeformableDetrTransformerEncoderLayer,
+                                 DetrTransformerEncoder,
+                                 DetrTransformerEncoderLayer,
                                  inverse_sigmoid)
 from mmengine.model import ModuleList
 from torch import Tensor, nn
 
-from ..precision import autocast_dtype, float32
+from ..precision import float32
 from .box_aware_deformable_attention import MonoDGPBoxAwareDeformableAttention
-from .cpu_dropout import drop
+from .output_only_attention import MonoDGPMultiheadAttention
 
 __all__ = [
     'VisualEncoderLayer', 'VisualEncoder', 'VisualDecoderLayer2D',
     'VisualDecoder2D', 'DepthGuidedDecoderLayer3D', 'DepthGuidedDecoder3D',
-    'refine_reference', 'scale_by_valid_ratios', 'group_self_attn_mask',
-    'AttentionOutputOnly', 'attention_outputs_only'
+    'DepthEncoderLayer', 'DepthEncoder', 'refine_reference',
+    'scale_by_valid_ratios', 'group_self_attn_mask'
 ]
 
 #: Per-coordinate index into (w_ratio, h_ratio) for (cx, cy, l, r, t, b).
@@ -55,125 +57,6 @@ def refine_reference(delta: Tensor, reference: Tensor) -> Tensor:
     assert reference.shape[-1] == 2, reference.shape
     centre = delta[..., :2] + inverse_sigmoid(reference)
     return torch.cat([centre, delta[..., 2:]], -1).sigmoid()
-
-
-class AttentionOutputOnly(nn.MultiheadAttention):
-    """``nn.MultiheadAttention`` that never returns the head-averaged
-    attention weights (``need_weights=False``).
-
-    mmcv's ``MultiheadAttention`` keeps only the output of its
-    ``nn.MultiheadAttention`` but calls it with torch's default
-    ``need_weights=True``, which materialises and averages every attention
-    map (8 x 1920 x 1920 in the depth encoder); without them torch runs
-    its fused scaled-dot-product kernel. Same parameters, same output up
-    to float rounding.
-
-    In training on CPU with attention dropout and ``cpu_dropout='pcg64'``
-    (set by :func:`~.cpu_dropout.use_cpu_dropout`), the attention runs as
-    explicit matrix products, so that its probabilities are dropped with a
-    PCG64 mask (torch's kernel draws its own by ``bernoulli_``).
-    """
-    cpu_dropout = 'torch'
-
-    def forward(self,
-                query: Tensor,
-                key: Tensor,
-                value: Tensor,
-                key_padding_mask: Optional[Tensor] = None,
-                need_weights: bool = False,
-                attn_mask: Optional[Tensor] = None,
-                average_attn_weights: bool = True,
-                is_causal: bool = False) -> Tuple[Tensor, None]:
-        if (self.training and self.dropout > 0
-                and self.cpu_dropout == 'pcg64'
-                and query.device.type == 'cpu' and self._qkv_same_embed_dim
-                and self.bias_k is None and not self.add_zero_attn
-                and not is_causal):
-            return self._explicit_attention(query, key, value,
-                                            key_padding_mask, attn_mask), None
-        dtype = autocast_dtype(query.device.type)
-        if dtype is not None:
-            # what autocast makes of the projections anyway; torch 2.1 then
-            # builds its float masks in that dtype too (its fused kernel
-            # refuses a float32 mask beside half-precision queries)
-            query, key, value = (x.to(dtype) for x in (query, key, value))
-        return super().forward(
-            query,
-            key,
-            value,
-            key_padding_mask=key_padding_mask,
-            need_weights=False,
-            attn_mask=attn_mask,
-            average_attn_weights=average_attn_weights,
-            is_causal=is_causal)
-
-    def _explicit_attention(self, query: Tensor, key: Tensor, value: Tensor,
-                            key_padding_mask: Optional[Tensor],
-                            attn_mask: Optional[Tensor]) -> Tensor:
-        """Attention with PCG64 dropout of its probabilities.
-
-        Args:
-            query (Tensor): (num_queries, bs, embed_dims), batch first if
-                ``self.batch_first``; key and value likewise with
-                num_keys.
-            key_padding_mask (Tensor, optional): (bs, num_keys), True or
-                -inf where a key is ignored.
-            attn_mask (Tensor, optional): (num_queries, num_keys) or
-                (bs * num_heads, num_queries, num_keys), True or -inf where
-                attention is not allowed.
-
-        Returns:
-            Tensor: Shaped as ``query``.
-        """
-        if self.batch_first:
-            query, key, value = (x.transpose(0, 1)
-                                 for x in (query, key, value))
-        num_queries, bs, embed_dims = query.shape
-        num_keys = key.shape[0]
-        heads = self.num_heads
-        biases = (self.in_proj_bias.chunk(3) if self.in_proj_bias is not None
-                  else (None, None, None))
-
-        def split_heads(x, weight, bias):
-            # (len, bs, embed_dims) -> (bs, heads, len, head_dims)
-            x = F.linear(x, weight, bias).view(x.shape[0], bs, heads, -1)
-            return x.permute(1, 2, 0, 3)
-
-        q, k, v = (
-            split_heads(x, w, b) for x, w, b in zip((
-                query, key, value), self.in_proj_weight.chunk(3), biases))
-        logits = torch.matmul(q * self.head_dim**-0.5, k.transpose(-1, -2))
-        masks = []
-        if attn_mask is not None:
-            masks.append(attn_mask if attn_mask.dim() == 2 else
-                         attn_mask.view(bs, heads, num_queries, num_keys))
-        if key_padding_mask is not None:
-            masks.append(key_padding_mask.view(bs, 1, 1, num_keys))
-        # in place on the product's output (its backward does not read
-        # it); a mask with nothing to mask is skipped
-        for mask in masks:
-            if not mask.any():
-                continue
-            if mask.dtype == torch.bool:
-                logits.masked_fill_(mask, float('-inf'))
-            else:
-                logits.add_(mask)
-        # the dropout's scale goes on the product with the values, a
-        # tensor head_dims / num_keys the size of the probabilities
-        attn, scale = drop(logits.softmax(-1), self.dropout)
-        out = torch.matmul(attn, v).mul_(scale).permute(2, 0, 1, 3).reshape(
-            num_queries, bs, embed_dims)
-        out = self.out_proj(out)
-        return out.transpose(0, 1) if self.batch_first else out
-
-
-def attention_outputs_only(module: nn.Module) -> nn.Module:
-    """Make every ``nn.MultiheadAttention`` in ``module`` an
-    :class:`AttentionOutputOnly` (in place; parameters untouched)."""
-    for child in module.modules():
-        if type(child) is nn.MultiheadAttention:
-            child.__class__ = AttentionOutputOnly
-    return module
 
 
 def _refine_with(reg_branch: nn.Module, query: Tensor,
@@ -223,7 +106,7 @@ class VisualDecoderLayer2D(DeformableDetrTransformerDecoderLayer):
 
     def _init_layers(self) -> None:
         """Initialize self_attn, cross_attn, ffn and norms."""
-        self.self_attn = MultiheadAttention(**self.self_attn_cfg)
+        self.self_attn = MonoDGPMultiheadAttention(**self.self_attn_cfg)
         self.cross_attn = MonoDGPBoxAwareDeformableAttention(
             **self.cross_attn_cfg)
         self.embed_dims = self.self_attn.embed_dims
@@ -244,7 +127,7 @@ class DepthGuidedDecoderLayer3D(VisualDecoderLayer2D):
 
     Args:
         depth_cross_attn_cfg (dict): Config of the depth cross-attention
-            (mmcv ``MultiheadAttention``).
+            (mmcv ``MultiheadAttention``'s arguments).
         **kwargs: Arguments of ``DeformableDetrTransformerDecoderLayer``.
     """
 
@@ -259,7 +142,7 @@ class DepthGuidedDecoderLayer3D(VisualDecoderLayer2D):
     def _init_layers(self) -> None:
         """Initialize the attentions, ffn and the four norms."""
         super()._init_layers()
-        self.depth_cross_attn = MultiheadAttention(
+        self.depth_cross_attn = MonoDGPMultiheadAttention(
             **self.depth_cross_attn_cfg)
         self.norms = ModuleList([
             build_norm_layer(self.norm_cfg, self.embed_dims)[1]
@@ -410,6 +293,38 @@ class VisualEncoder(DeformableDetrTransformerEncoder):
                 'activation checkpointing)')
         self.layers = ModuleList([
             VisualEncoderLayer(**self.layer_cfg)
+            for _ in range(self.num_layers)
+        ])
+        self.embed_dims = self.layers[0].embed_dims
+
+
+class DepthEncoderLayer(DetrTransformerEncoderLayer):
+    """mmdet's DETR encoder layer with :class:`MonoDGPMultiheadAttention`
+    (same parameters, the attention maps never materialised)."""
+
+    def _init_layers(self) -> None:
+        """Initialize self_attn, ffn and norms."""
+        self.self_attn = MonoDGPMultiheadAttention(**self.self_attn_cfg)
+        self.embed_dims = self.self_attn.embed_dims
+        self.ffn = FFN(**self.ffn_cfg)
+        self.norms = ModuleList([
+            build_norm_layer(self.norm_cfg, self.embed_dims)[1]
+            for _ in range(2)
+        ])
+
+
+class DepthEncoder(DetrTransformerEncoder):
+    """The depth predictor's encoder: mmdet's ``DetrTransformerEncoder``
+    built from :class:`DepthEncoderLayer`."""
+
+    def _init_layers(self) -> None:
+        """Initialize encoder layers."""
+        if self.num_cp > 0:
+            raise NotImplementedError(
+                'DepthEncoder does not support num_cp (fairscale activation '
+                'checkpointing)')
+        self.layers = ModuleList([
+            DepthEncoderLayer(**self.layer_cfg)
             for _ in range(self.num_layers)
         ])
         self.embed_dims = self.layers[0].embed_dims
