@@ -32,7 +32,7 @@ Known mmdet3d 1.4.0 defects, left in place (this file cannot fix code):
 (infinite recursion) and ``MonoFlexHead.predict`` calls ``self(x)`` without
 the image metas ``forward`` needs, so ``tools/train.py`` / ``tools/test.py``
 fail with this config; ``tools/analysis_tools/benchmark.py``
-(``projects.MonoDGP.monodgp.analysis.model_calls``) drives ``forward`` /
+(``projects.MonoDGP.benchmarks.model_calls``) drives ``forward`` /
 ``predict_by_feat`` / ``loss_by_feat`` directly. ``MonoFlexCoder.decode_dims``
 (linear mode) computes ``offset * mean + std``, not ``offset * std + mean``.
 The ImageNet-pretrained DLA-34 stays an ``init_cfg``.

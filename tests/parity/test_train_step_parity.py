@@ -20,20 +20,18 @@ prints the measured differences (the README's Fidelity table).
 """
 import math
 import os.path as osp
-from typing import Optional
 
 import numpy as np
 import pytest
 import torch
 from mmdet3d.registry import MODELS
-from mmdet3d.structures import CameraInstance3DBoxes, Det3DDataSample
 from mmengine.config import Config
 from mmengine.optim import build_optim_wrapper
 from mmengine.registry import DefaultScope
-from mmengine.structures import InstanceData
 
-from projects.MonoDGP.monodgp.official_checkpoint import (convert_state_dict,
-                                                          resolve_key)
+from official_utils import (no_dropout, plugin_key, plugin_loss_name,
+                            plugin_samples, same_matches, to_plugin)
+from projects.MonoDGP.monodgp.official_checkpoint import convert_state_dict
 
 REPO = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 CONFIG = osp.join(REPO, 'projects/MonoDGP/configs/monodgp_kitti.py')
@@ -43,16 +41,6 @@ P2 = [[721.5377, 0.0, 609.5593, 44.85728], [0.0, 721.5377, 172.854, 0.2163791],
       [0.0, 0.0, 1.0, 0.002745884]]
 #: Objects per image: unequal counts, and an image without any.
 COUNTS = (3, 1, 0)
-#: Official class id -> plugin label (Pedestrian, Car, Cyclist ->
-#: mmdet3d's Pedestrian, Cyclist, Car).
-PLUGIN_LABEL = {0: 0, 1: 2, 2: 1}
-#: Official loss name -> plugin loss name.
-LOSS_NAMES = {
-    'loss_ce': 'loss_cls', 'loss_bbox': 'loss_bbox', 'loss_giou': 'loss_iou',
-    'loss_center': 'loss_center', 'loss_dim': 'loss_dim',
-    'loss_angle': 'loss_heading', 'loss_depth': 'loss_depth',
-    'loss_depth_map': 'loss_depth_map', 'loss_region': 'loss_region'
-}
 #: Plugin parameter prefix -> part of the model, for the gradients.
 PARTS = ('backbone', 'neck', 'region_seg_head', 'encoder', 'depth_predictor',
          'decoder.', 'decoder_3d', 'bbox_head')
@@ -97,71 +85,10 @@ def make_batch(seed: int = 0) -> dict:
         objects=objects)
 
 
-def plugin_samples(batch: dict) -> list:
+def batch_samples(batch: dict) -> list:
     """The batch's objects as the plugin's training data samples."""
-    samples = []
-    for i, obj in enumerate(batch['objects']):
-        cam2img = np.eye(4)
-        cam2img[:3] = np.asarray(P2)
-        sample = Det3DDataSample()
-        sample.set_metainfo(dict(
-            cam2img=cam2img.tolist(), ori_shape=(ORI_H, ORI_W),
-            img_shape=(INPUT_H, INPUT_W), batch_input_shape=(INPUT_H, INPUT_W),
-            pad_shape=(INPUT_H, INPUT_W), box_type_3d=CameraInstance3DBoxes,
-            sample_idx=i))
-        labels = torch.tensor([PLUGIN_LABEL[int(v)] for v in obj['label']],
-                              dtype=torch.long)
-        h, w, length = obj['size_3d'].float().unbind(-1)
-        depth = obj['depth'].float()
-        zeros = torch.zeros_like(depth)
-        sample.gt_instances_3d = InstanceData(
-            bboxes_3d=CameraInstance3DBoxes(
-                torch.stack([zeros, zeros, depth, length, h, w, zeros], -1)),
-            labels_3d=labels,
-            centers_2d=obj['center_3d'].float(),
-            depths=depth,
-            alphas=obj['alpha'].float())
-        sample.gt_instances = InstanceData(
-            bboxes=obj['box2d'].float(), labels=labels)
-        sample.gt_region_mask = obj['obj_region']
-        samples.append(sample)
-    return samples
-
-
-def no_dropout(model: torch.nn.Module) -> None:
-    for module in model.modules():
-        if isinstance(module, torch.nn.Dropout):
-            module.p = 0.0
-        elif isinstance(module, torch.nn.MultiheadAttention):
-            module.dropout = 0.0
-
-
-def plugin_key(official_key: str) -> Optional[str]:
-    """The plugin key of an official one (a duplicate name of the shared
-    ``bbox_embed`` resolves through its original); None for the official
-    parameters that the plugin does not build (never used)."""
-    kind, target = resolve_key(official_key)
-    if kind == 'duplicate':
-        kind, target = resolve_key(target)
-    return target if kind == 'mapped' else None
-
-
-def to_plugin(values: dict, golden_state: dict, reference: dict) -> dict:
-    """Official per-parameter tensors -> plugin keys (class rows
-    permuted), for the keys present in ``values``."""
-    full = {k: values.get(k, torch.zeros_like(v))
-            for k, v in golden_state.items()}
-    converted = convert_state_dict(full, reference)
-    keys = {plugin_key(k) for k in values} - {None}
-    return {k: converted[k] for k in keys}
-
-
-def plugin_loss_name(official: str) -> str:
-    for suffix, prefix in [(f'_inter_{i}', f'd2d{i}.') for i in range(3)] + \
-            [(f'_{i}', f'd{i}.') for i in range(2)]:
-        if official.endswith(suffix):
-            return prefix + LOSS_NAMES[official[:-len(suffix)]]
-    return LOSS_NAMES[official]
+    return plugin_samples(batch['objects'], P2, (ORI_H, ORI_W),
+                          (INPUT_H, INPUT_W))
 
 
 @pytest.fixture(scope='module')
@@ -192,7 +119,7 @@ def step(official, tmp_path_factory):
 
     model.bbox_head.assign = recorded
     before = {n: p.detach().clone() for n, p in model.named_parameters()}
-    losses = model.loss({'imgs': batch['img']}, plugin_samples(batch))
+    losses = model.loss({'imgs': batch['img']}, batch_samples(batch))
     optim = build_optim_wrapper(model, cfg.optim_wrapper)
     optim.zero_grad()
     sum(losses.values()).backward()
@@ -235,22 +162,8 @@ def test_every_loss_term_matches(step):
 
 @pytest.mark.slow
 def test_matching_is_identical(step):
-    official = step['ref']['matches']
-    plugin = step['calls']
-    # official call order: 2D layers 0-2, last 3D layer, 3D layers 0-1;
-    # the plugin's: 3D layers 0-2, then 2D layers 0-2
-    order = [3, 4, 5, 2, 0, 1]
-    assert len(official) == len(plugin) == len(order)
-    for off_call, index in zip(official, order):
-        batch_idx, query_idx, target_idx = plugin[index]
-        offset = 0
-        for image, (queries, targets) in enumerate(off_call):
-            mine = batch_idx == image
-            pairs = set(zip(query_idx[mine].tolist(),
-                            (target_idx[mine] - offset).tolist()))
-            assert pairs == set(zip(queries.tolist(), targets.tolist()))
-            offset += COUNTS[image]
-    print(f'\nmatching: {len(order)} layers x 11 groups identical')
+    assert same_matches(step['ref']['matches'], step['calls'], COUNTS)
+    print(f'\nmatching: {len(step["calls"])} layers x 11 groups identical')
 
 
 #: largest |diff| / max |g| of a part's gradients: the official side runs

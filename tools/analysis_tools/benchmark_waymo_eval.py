@@ -11,7 +11,7 @@ on the cutoff grid, empty frames), times ``MonoDGPWaymoMetric.compute_metrics``
 and, with ``--waymo-venv-python``, the official op on the same boxes, each
 in a child process pinned to ``--cpus``, and prints a markdown table
 (time, peak memory, largest AP / APH difference). See
-``projects/MonoDGP/monodgp/evaluation/waymo_eval_benchmark.py``.
+``projects/MonoDGP/benchmarks/waymo_eval.py``.
 """
 import argparse
 import json

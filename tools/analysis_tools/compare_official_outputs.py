@@ -3,7 +3,7 @@
 raw outputs of the unmodified official MonoDGP code for the same input.
 
 A "golden" file holds the official model's weights, one input and its raw
-outputs (``projects/MonoDGP/monodgp/analysis/official_outputs.py`` says
+outputs (``projects/MonoDGP/benchmarks/official_outputs.py`` says
 what it holds). Golden files are large (~175 MB) and derived from the
 official weights: keep them out of git.
 
@@ -44,8 +44,8 @@ import sys
 REPO_ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 #: the module of the golden files, loaded by its path (see
 #: ``load_official_outputs``)
-OFFICIAL_OUTPUTS = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'monodgp',
-                            'analysis', 'official_outputs.py')
+OFFICIAL_OUTPUTS = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'benchmarks',
+                            'official_outputs.py')
 DEFAULT_HARNESS = osp.join(REPO_ROOT, '..', 'shared', 'tools',
                            'official_cpu_harness.py')
 

@@ -6,7 +6,7 @@ inference on one KITTI folder, with perturbed official weights.
 
 ``KITTI_ROOT`` has ``ImageSets/{train,val}.txt`` and ``training/``. The
 official model (``build()`` of the harness) gets the seeded noise of
-``projects/MonoDGP/monodgp/analysis/official_outputs.py`` (the golden files of
+``projects/MonoDGP/benchmarks/official_outputs.py`` (the golden files of
 ``tools/analysis_tools/compare_official_outputs.py``) on every weight, so that
 a wrong mapping of a head shows; then two bias shifts make the decoding's
 thresholds matter on this one frame (both are weights like any other: the
@@ -61,7 +61,7 @@ def _perturb(model, seed: int) -> None:
     # __init__ imports (the module itself needs torch only)
     spec = importlib.util.spec_from_file_location(
         'monodgp_official_outputs',
-        osp.join(PLUGIN_ROOT, 'projects', 'MonoDGP', 'monodgp', 'analysis',
+        osp.join(PLUGIN_ROOT, 'projects', 'MonoDGP', 'benchmarks',
                  'official_outputs.py'))
     official_outputs = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(official_outputs)

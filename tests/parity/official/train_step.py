@@ -36,8 +36,10 @@ from torch import nn
 RESOLUTION = np.array([1280, 384], dtype=np.float32)
 
 
-def encode_targets(objects: dict, calib: torch.Tensor) -> dict:
-    """One image's targets as the official dataset + ``prepare_targets``."""
+def encode_targets(objects: dict, calib: torch.Tensor,
+                   resolution: np.ndarray = RESOLUTION) -> dict:
+    """One image's targets as the official dataset + ``prepare_targets``
+    (``resolution``: the network input (W, H))."""
     n = len(objects['label'])
     boxes = np.zeros((n, 4), np.float32)
     boxes_3d = np.zeros((n, 6), np.float32)
@@ -50,10 +52,10 @@ def encode_targets(objects: dict, calib: torch.Tensor) -> dict:
         size_2d = np.array([bbox_2d[2] - bbox_2d[0],
                             bbox_2d[3] - bbox_2d[1]], np.float32)
         corner = bbox_2d.copy()
-        corner[0:2] = bbox_2d[0:2] / RESOLUTION
-        corner[2:4] = bbox_2d[2:4] / RESOLUTION
-        center_3d = objects['center_3d'][i].astype(np.float32) / RESOLUTION
-        boxes[i] = (*(center_2d / RESOLUTION), *(size_2d / RESOLUTION))
+        corner[0:2] = bbox_2d[0:2] / resolution
+        corner[2:4] = bbox_2d[2:4] / resolution
+        center_3d = objects['center_3d'][i].astype(np.float32) / resolution
+        boxes[i] = (*(center_2d / resolution), *(size_2d / resolution))
         boxes_3d[i] = (center_3d[0], center_3d[1], center_3d[0] - corner[0],
                        corner[2] - center_3d[0], center_3d[1] - corner[1],
                        corner[3] - center_3d[1])

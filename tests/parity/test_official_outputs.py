@@ -1,21 +1,18 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """The plugin with converted official weights reproduces the official raw
-outputs (``projects.MonoDGP.benchmarks.official_outputs``, the
-comparison of ``tools/analysis_tools/compare_official_outputs.py``).
+outputs at the full input size (``projects.MonoDGP.benchmarks.
+official_outputs``, the comparison of
+``tools/analysis_tools/compare_official_outputs.py``); the default suite's
+reduced model against the committed golden is ``test_official_golden.py``.
 
-Needs a golden file of the official model (weights, one input, its eval
-outputs; ~175-280 MB, never in git), named by ``MONODGP_OFFICIAL_GOLDEN``::
-
-    OFFICIAL_DIR=... $OFFICIAL_DIR/venv/bin/python \\
-        tools/analysis_tools/compare_official_outputs.py \\
-        --write-golden golden.pth --perturb-seed 1
-    MONODGP_OFFICIAL_GOLDEN=golden.pth python -m pytest -m slow \\
-        tests/test_integration/test_official_equivalence.py
-
-The ``golden`` section of ``official_cpu_harness.py`` also works, but its
-unperturbed initial weights (norms (1, 0), zero attention projections,
-equal class biases) cannot reveal a swapped norm, attention projection or
-class bias; ``--perturb-seed`` can.
+The official side writes a golden file (weights with seeded noise, one
+input, its eval outputs and intermediates; ~175-280 MB, in a temporary
+directory): ``OFFICIAL_DIR=... python -m pytest -m slow
+tests/parity/test_official_outputs.py``. ``MONODGP_OFFICIAL_GOLDEN`` names
+one written before (``compare_official_outputs.py --write-golden``)
+instead. The noise (``--perturb-seed``) is what makes a swapped norm,
+attention projection or class row show: the official initial weights
+(norms (1, 0), zero attention projections, equal class biases) hide them.
 """
 import os
 import os.path as osp
@@ -29,14 +26,14 @@ ATOL = 1e-4
 
 
 @pytest.fixture(scope='module')
-def comparison():
+def comparison(request, tmp_path_factory):
     path = os.environ.get(GOLDEN_ENV)
+    if path and not osp.isfile(path):
+        pytest.fail(f'{GOLDEN_ENV}={path!r} is not a file')
     if not path:
-        pytest.skip(f'{GOLDEN_ENV} is not set: no golden file of the '
-                    'official model to compare with (see the module '
-                    'docstring to write one)')
-    if not osp.isfile(path):
-        pytest.skip(f'{GOLDEN_ENV}={path!r} is not a file')
+        official = request.getfixturevalue('official')
+        path = official.write_golden(
+            str(tmp_path_factory.mktemp('official') / 'golden.pth'))
     return official_outputs.compare(official_outputs.load_golden(path),
                                     atol=ATOL)
 
