@@ -33,7 +33,7 @@ from mmengine.config import Config, DictAction  # noqa: E402
 from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
     add_debug_argument, run_tool)
 from projects.MonoDGP.monodgp.apis.runner_builder import (  # noqa: E402
-    build_runner, close_distributed, load_cfg, run_exported_graph)
+    build_runner, distributed_run, load_cfg, run_exported_graph)
 from projects.MonoDGP.monodgp.apis.tool_configs import (  # noqa: E402
     cfg_for_testing, empty_pictures_note)
 from projects.MonoDGP.monodgp.deployment.runtimes import (  # noqa: E402
@@ -111,10 +111,8 @@ def main(argv=None):
     if args.backend != 'torch':
         run_exported_graph(runner, args.checkpoint, args.backend,
                            args.threads)
-    try:
+    with distributed_run():
         metrics = runner.test()
-    finally:
-        close_distributed()
     provenance = getattr(runner, 'checkpoint_provenance', None)
     if provenance:
         print(f'These metrics are of {provenance}.')

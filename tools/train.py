@@ -22,7 +22,7 @@ from mmengine.config import Config, DictAction  # noqa: E402
 from projects.MonoDGP.monodgp.apis.cli import (  # noqa: E402
     add_debug_argument, run_tool)
 from projects.MonoDGP.monodgp.apis.runner_builder import (  # noqa: E402
-    build_runner, close_distributed, load_cfg)
+    build_runner, distributed_run, load_cfg)
 from projects.MonoDGP.monodgp.apis.tool_configs import (  # noqa: E402
     cfg_for_training)
 
@@ -71,10 +71,8 @@ def main(argv=None):
     args = parse_args(argv)
     cfg = build_cfg(args)
     runner = build_runner(cfg)
-    try:
+    with distributed_run():
         runner.train()
-    finally:
-        close_distributed()
     return runner
 
 

@@ -6,6 +6,7 @@ Both tools build ``MonoDGPRunner`` (weights-only checkpoints) for every
 config that does not name its own ``runner_type``, the peer models' too."""
 import datetime
 import os.path as osp
+from contextlib import contextmanager
 
 import torch
 import torch.distributed as torch_dist
@@ -17,7 +18,7 @@ from .config import load_config
 from .inference import init_runtime_model
 
 __all__ = ['load_cfg', 'build_runner', 'setup_cpu_distributed',
-           'close_distributed', 'run_exported_graph']
+           'close_distributed', 'distributed_run', 'run_exported_graph']
 
 
 def load_cfg(args) -> Config:
@@ -69,12 +70,29 @@ def setup_cpu_distributed(cfg: Config) -> None:
         torch_dist.init_process_group(**init_args)
 
 
-def close_distributed() -> None:
+def close_distributed(barrier: bool = True) -> None:
     """Destroy the default process group, if the run made one (mmengine
     leaves it alive; torch 2.16 aborts a process that exits so: "terminate
-    called without an active exception")."""
+    called without an active exception"), after a barrier unless
+    ``barrier`` is False: a rank that destroys its group while another
+    still uses it can abort the same way."""
     if torch_dist.is_available() and torch_dist.is_initialized():
+        if barrier:
+            torch_dist.barrier()
         torch_dist.destroy_process_group()
+
+
+@contextmanager
+def distributed_run():
+    """Close the process group after the block: with a barrier when the
+    block ends normally, without one after an exception (the other ranks
+    may never reach it)."""
+    try:
+        yield
+    except BaseException:
+        close_distributed(barrier=False)
+        raise
+    close_distributed()
 
 
 def build_runner(cfg: Config):
