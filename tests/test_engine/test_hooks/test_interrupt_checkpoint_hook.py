@@ -1,13 +1,18 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """MonoDGPInterruptCheckpointHook
 (``engine/hooks/interrupt_checkpoint_hook.py``): Ctrl-C leaves a resumable
-checkpoint; data workers ignore SIGINT.
+checkpoint; data workers ignore SIGINT and outlive a SIGTERM while
+training goes on, and never hang the process's exit.
 
 The runs train the toy mmengine model of ``training_utils`` (dropout +
 random noise in the dataset, so resume equality also covers the RNG) through
 the plugin's ``MonoDGPRunner``.
 """
+import multiprocessing
+import os
 import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -15,7 +20,8 @@ import torch
 
 from checkpoint_utils import load_plain
 from projects.MonoDGP.monodgp.engine import MonoDGPInterruptCheckpointHook
-from projects.MonoDGP.monodgp.engine.hooks import worker_init_ignoring_signals
+from model_utils import REPO
+from projects.MonoDGP.monodgp.engine.hooks import interrupt_safe_worker_init
 from training_utils import Recorder, make_runner
 
 
@@ -36,16 +42,65 @@ def test_ctrl_c_leaves_resumable_checkpoint(tmp_path, reference):
                                rtol=0, atol=1e-6)
 
 
-def test_workers_ignore_sigint_and_sigterm():
+def test_workers_ignore_sigint_and_defer_sigterm():
     signals = (signal.SIGINT, signal.SIGTERM)
     previous, seen = [signal.getsignal(s) for s in signals], []
     try:
-        worker_init_ignoring_signals(3, init_fn=seen.append)
-        assert all(signal.getsignal(s) is signal.SIG_IGN for s in signals)
+        interrupt_safe_worker_init(3, init_fn=seen.append,
+                                   training_over=multiprocessing.Event())
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        assert callable(signal.getsignal(signal.SIGTERM))
     finally:
         for signum, handler in zip(signals, previous):
             signal.signal(signum, handler)
     assert seen == [3]
+
+
+#: A training whose train loader has a persistent worker, its SIGTERM sent
+#: during training (from the main process, as a scheduler's to the job)
+#: or not, then an exit without shutting the loader down.
+WORKER_SCRIPT = """
+import os, signal, sys, time
+import torch
+from projects.MonoDGP.monodgp.engine import MonoDGPInterruptCheckpointHook
+from mmengine.registry import DefaultScope
+loader = torch.utils.data.DataLoader(list(range(8)), num_workers=1,
+                                     persistent_workers=True)
+class Runner:
+    train_dataloader = loader
+hook = MonoDGPInterruptCheckpointHook()
+hook.before_train(Runner())
+batches = iter(loader)
+next(batches)
+worker = loader._iterator._workers[0]
+if sys.argv[1] == 'sigterm':
+    os.kill(worker.pid, signal.SIGTERM)  # during training: it lives on
+    time.sleep(1)
+    print('alive during training', worker.is_alive(), flush=True)
+    next(batches)
+if sys.argv[1] != 'crash':
+    hook.after_train(Runner())
+    if sys.argv[1] == 'sigterm':
+        worker.join(10)
+        print('exit code after training', worker.exitcode, flush=True)
+else:
+    raise RuntimeError('training failed')
+"""
+
+
+@pytest.mark.parametrize('case', ['normal', 'sigterm', 'crash'])
+def test_workers_never_hang_the_exit(tmp_path, case):
+    """A worker that ignored SIGTERM would hang the exit in
+    multiprocessing's join of its children."""
+    script = tmp_path / 'train.py'
+    script.write_text(WORKER_SCRIPT)
+    proc = subprocess.run([sys.executable, str(script), case], cwd=REPO,
+                          env=dict(os.environ, PYTHONPATH=REPO),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == (1 if case == 'crash' else 0), proc.stderr
+    if case == 'sigterm':
+        assert 'alive during training True' in proc.stdout
+        assert 'exit code after training 0' in proc.stdout
 
 
 def test_sigterm_leaves_resumable_checkpoint(tmp_path, reference):

@@ -4,7 +4,7 @@ foreign checkpoints) and the conv + batch-norm folding of testing."""
 from .checkpoint_match_hook import MonoDGPCheckpointMatchHook
 from .fuse_conv_bn_hook import MonoDGPFuseConvBNHook
 from .interrupt_checkpoint_hook import (MonoDGPInterruptCheckpointHook,
-                                        worker_init_ignoring_signals)
+                                        interrupt_safe_worker_init)
 from .mid_epoch_resume_hook import MonoDGPMidEpochResumeHook
 from .nonfinite_loss_hook import (NonFiniteLossError, MonoDGPNonFiniteLossHook,
                                   nonfinite_terms)
@@ -12,7 +12,7 @@ from .nonfinite_loss_hook import (NonFiniteLossError, MonoDGPNonFiniteLossHook,
 __all__ = [
     'MonoDGPCheckpointMatchHook', 'MonoDGPFuseConvBNHook',
     'MonoDGPInterruptCheckpointHook',
-    'worker_init_ignoring_signals', 'MonoDGPMidEpochResumeHook',
+    'interrupt_safe_worker_init', 'MonoDGPMidEpochResumeHook',
     'NonFiniteLossError',
     'MonoDGPNonFiniteLossHook', 'nonfinite_terms'
 ]

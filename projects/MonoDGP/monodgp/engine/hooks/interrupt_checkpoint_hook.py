@@ -23,11 +23,19 @@ stop together (rank 0 writes the file).
 A terminal's Ctrl-C, and a scheduler's SIGTERM to the job's processes, also
 reach the dataloader workers, which would exit on it, and the main process
 would then fail ("DataLoader worker exited unexpectedly", or torch's
-SIGCHLD handler) instead of saving: the hook makes the workers of the train
-dataloader ignore both signals (wrapping its ``worker_init_fn``; the main
-process still stops them). ``IterBasedTrainLoop`` starts its workers before
+SIGCHLD handler) instead of saving. The hook wraps the train dataloader's
+``worker_init_fn`` (:func:`interrupt_safe_worker_init`): a worker ignores
+SIGINT, and outlives a SIGTERM only while training goes on; once the hook
+says training is over (after training, after the interrupt's checkpoint, or
+at exit), a SIGTERM ends it as usual and a deferred one ends it then. So
+the SIGTERM with which torch and multiprocessing stop workers still works
+(a worker that ignored it would hang the process's exit in
+multiprocessing's join). ``IterBasedTrainLoop`` starts its workers before
 ``before_train``, so there this applies from its second pass.
 """
+import atexit
+import multiprocessing
+import os
 import os.path as osp
 import signal
 import threading
@@ -40,26 +48,48 @@ from mmengine.dist import all_reduce, get_world_size, is_main_process
 from mmengine.hooks import Hook
 from mmengine.logging import print_log
 
-__all__ = ['MonoDGPInterruptCheckpointHook', 'worker_init_ignoring_signals',
+__all__ = ['MonoDGPInterruptCheckpointHook', 'interrupt_safe_worker_init',
            'INTERRUPT_SIGNALS']
 
 #: The signals that make the hook save and stop.
 INTERRUPT_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-def worker_init_ignoring_signals(worker_id: int,
-                                 init_fn: Optional[Callable] = None) -> None:
-    """Make a dataloader worker ignore :data:`INTERRUPT_SIGNALS`, then run
-    ``init_fn``.
+def interrupt_safe_worker_init(worker_id: int,
+                               init_fn: Optional[Callable] = None,
+                               training_over=None) -> None:
+    """Make a dataloader worker ignore SIGINT and outlive a SIGTERM until
+    ``training_over`` is set, then run ``init_fn``.
 
     Args:
         worker_id (int): Worker id, passed on to ``init_fn``.
         init_fn (callable, optional): The loader's own ``worker_init_fn``.
+        training_over (multiprocessing.Event, optional): Set by the main
+            process when training has stopped; None: SIGTERM keeps its
+            default action.
     """
-    for signum in INTERRUPT_SIGNALS:
-        signal.signal(signum, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if training_over is not None:
+        signal.signal(signal.SIGTERM,
+                      partial(_worker_sigterm, training_over=training_over))
     if init_fn is not None:
         init_fn(worker_id)
+
+
+def _worker_sigterm(signum, frame, training_over) -> None:
+    """A worker's SIGTERM: as usual once training is over, else when it
+    is (exit status 0, which torch's SIGCHLD handler accepts)."""
+    if training_over.is_set():
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
+    threading.Thread(target=_exit_when_set, args=(training_over, ),
+                     daemon=True).start()
+
+
+def _exit_when_set(event) -> None:
+    event.wait()
+    os._exit(0)
 
 
 @HOOKS.register_module()
@@ -78,6 +108,8 @@ class MonoDGPInterruptCheckpointHook(Hook):
         self.filename_tmpl = filename_tmpl
         self.interrupted: Optional[str] = None
         self._previous = {}
+        self._training_over = None
+        self._wrapped = None  # (loader, its own worker_init_fn)
 
     def before_train(self, runner) -> None:
         """Install the handlers (main thread only)."""
@@ -90,12 +122,31 @@ class MonoDGPInterruptCheckpointHook(Hook):
         }
         loader = runner.train_dataloader
         if getattr(loader, 'num_workers', 0) > 0:
+            context = loader.multiprocessing_context or multiprocessing
+            if isinstance(context, str):
+                context = multiprocessing.get_context(context)
+            self._training_over = context.Event()
+            # also when training ends in an exception (before
+            # multiprocessing's own exit handler, registered earlier)
+            atexit.register(self._training_over.set)
+            self._wrapped = (loader, loader.worker_init_fn)
             loader.worker_init_fn = partial(
-                worker_init_ignoring_signals, init_fn=loader.worker_init_fn)
+                interrupt_safe_worker_init, init_fn=loader.worker_init_fn,
+                training_over=self._training_over)
 
     def after_train(self, runner) -> None:
-        """Put the previous handlers back."""
+        """Put the previous handlers back; the workers may end."""
         self._restore()
+        self._end_training()
+
+    def _end_training(self) -> None:
+        if self._training_over is not None:
+            self._training_over.set()
+            atexit.unregister(self._training_over.set)
+            self._training_over = None
+        if self._wrapped is not None:  # running workers keep theirs
+            (loader, original), self._wrapped = self._wrapped, None
+            loader.worker_init_fn = original
 
     def _restore(self) -> None:
         for signum, previous in self._previous.items():
@@ -133,6 +184,7 @@ class MonoDGPInterruptCheckpointHook(Hook):
         if is_main_process():
             with open(osp.join(runner.work_dir, 'last_checkpoint'), 'w') as f:
                 f.write(path)
+        self._end_training()
         where = self.interrupted or 'another rank\'s signal'
         raise KeyboardInterrupt(
             f'Training interrupted ({where}) after iteration {done}; resume '
