@@ -12,13 +12,11 @@
 config it was exported from) with the same pipeline and metric: the
 accuracy of what a deployment runs (``runner_builder.run_exported_graph``).
 
-``--score-thr T`` keeps the detections whose class probability is at least
-T (the same definition as ``tools/infer.py``). For a model with its own
-threshold (MonoDGP: ``model.test_cfg.score_thr``, the official 0.2) it
-replaces that threshold, so it applies to the evaluation too, and the
-pictures show every detection the model keeps; for a model without one
-(SMOKE, MonoFlex) it is the threshold of the pictures only
-(``projects.MonoDGP.monodgp.apis.tool_configs``). Bad input ends with one
+``--score-thr T`` is the pictures' threshold, as in mmdet3d's
+``tools/test.py``: it never changes what is evaluated. The model's own
+threshold is a model setting (MonoDGP: ``--cfg-options
+model.test_cfg.score_thr=T``, the official 0.2 on the class probability;
+``projects.MonoDGP.monodgp.apis.tool_configs``). Bad input ends with one
 line and exit status 2.
 """
 import argparse
@@ -51,13 +49,16 @@ def parse_args(argv=None):
         '--show-dir', help='directory where painted images will be saved')
     parser.add_argument(
         '--score-thr', type=float, default=None,
-        help='keep detections with a class probability >= this (default: '
-        'the model\'s own threshold, see the module docstring)')
-    parser.add_argument('--wait-time', type=float, default=2)
+        help='score threshold of the pictures only (default: every '
+        'detection the model keeps); the model\'s own threshold is '
+        '--cfg-options model.test_cfg.score_thr=T')
+    parser.add_argument('--wait-time', type=float, default=2,
+                        help='seconds each picture stays open with --show')
     parser.add_argument(
         '--task', type=str, default='mono_det',
         choices=['mono_det', 'multi-view_det', 'lidar_det', 'lidar_seg',
-                 'multi-modality_det'])
+                 'multi-modality_det'],
+        help='what the pictures draw (mmdet3d\'s visualisation task)')
     parser.add_argument(
         '--format-only', action='store_true',
         help='only write the KITTI submission files (test split)')
@@ -77,11 +78,15 @@ def parse_args(argv=None):
         'exported .onnx)')
     parser.add_argument('--threads', type=int, default=None,
                         help='threads of the onnxruntime / openvino session')
-    parser.add_argument('--cfg-options', nargs='+', action=DictAction)
+    parser.add_argument(
+        '--cfg-options', nargs='+', action=DictAction,
+        help='override config settings, key=value (the model\'s own '
+        'threshold: model.test_cfg.score_thr=T)')
     parser.add_argument(
         '--launcher', choices=['none', 'pytorch', 'slurm', 'mpi'],
-        default='none')
-    parser.add_argument('--local_rank', '--local-rank', type=int, default=0)
+        default='none', help='job launcher (tools/dist_test.sh: pytorch)')
+    parser.add_argument('--local_rank', '--local-rank', type=int, default=0,
+                        help='set by the launcher')
     add_debug_argument(parser)
     args = parser.parse_args(argv)
     if 'LOCAL_RANK' not in os.environ:

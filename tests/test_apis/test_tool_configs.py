@@ -1,7 +1,7 @@
 # Copyright (c) MonoDGP-mmdet3d contributors. All rights reserved.
 """The tools' config switches (``apis/tool_configs.py``): ``--sync-bn`` of
-tools/train.py, the one meaning of ``--score-thr`` in tools/test.py and its
-empty-picture note, and the demo's fused AdamW."""
+tools/train.py, ``--score-thr`` of tools/test.py (mmdet3d's: the pictures'
+threshold) and its empty-picture note, and the demo's fused AdamW."""
 import os.path as osp
 
 import pytest
@@ -26,17 +26,24 @@ def test_sync_bn_option_sets_cfg(impl):
     assert cfg.get('sync_bn') is None
 
 
-def test_score_thr_is_the_models_class_probability_threshold():
+def test_score_thr_is_the_pictures_threshold_only():
+    """As in mmdet3d's tools/test.py: --score-thr never changes what is
+    evaluated; the model's own threshold is a model setting."""
+    default = Config.fromfile(DEMO_CONFIG).model.test_cfg.score_thr
     cfg = cfg_for_testing(Config.fromfile(DEMO_CONFIG), 'ckpt.pth',
                           score_thr=0.3, show_dir='pics')
-    assert cfg.model.test_cfg.score_thr == 0.3  # evaluation and pictures
-    assert cfg.default_hooks.visualization.score_thr == 0.0  # no second cut
+    assert cfg.model.test_cfg.score_thr == default
+    assert cfg.default_hooks.visualization.score_thr == 0.3
     assert osp.isabs(cfg.default_hooks.visualization.test_out_dir)
-    # without --score-thr the model keeps its own (official) threshold
-    cfg = cfg_for_testing(Config.fromfile(DEMO_CONFIG), 'ckpt.pth')
-    assert cfg.model.test_cfg.score_thr == \
-        Config.fromfile(DEMO_CONFIG).model.test_cfg.score_thr
-    # a model without a threshold of its own: the pictures' threshold
+    # without it: every detection the model keeps is drawn
+    cfg = cfg_for_testing(Config.fromfile(DEMO_CONFIG), 'ckpt.pth',
+                          show_dir='pics')
+    assert cfg.model.test_cfg.score_thr == default
+    assert cfg.default_hooks.visualization.score_thr == 0.0
+    # a model without a threshold of its own: mmdet3d's default cut
+    cfg = cfg_for_testing(Config.fromfile(SMOKE_CONFIG), 'ckpt.pth',
+                          show_dir='pics')
+    assert cfg.default_hooks.visualization.score_thr == 0.1
     cfg = cfg_for_testing(Config.fromfile(SMOKE_CONFIG), 'ckpt.pth',
                           score_thr=0.3, show_dir='pics')
     assert cfg.default_hooks.visualization.score_thr == 0.3
@@ -53,12 +60,18 @@ def test_fuse_conv_bn_adds_the_hook():
 
 
 def test_empty_picture_folder_is_reported(tmp_path):
-    cfg = cfg_for_testing(Config.fromfile(DEMO_CONFIG), 'c.pth')
+    cfg = cfg_for_testing(Config.fromfile(DEMO_CONFIG), 'c.pth',
+                          show_dir=str(tmp_path / 'pics'))
     (tmp_path / 'pics').mkdir()
     note = empty_pictures_note(str(tmp_path / 'pics'), cfg)
-    assert 'No picture was written' in note and '>= 0.2' in note
+    assert 'No picture was written' in note
+    assert 'model.test_cfg.score_thr = 0.2' in note and '--score-thr' in note
     (tmp_path / 'pics' / '000001.png').write_bytes(b'x')
     assert empty_pictures_note(str(tmp_path / 'pics'), cfg) is None
+    cfg = cfg_for_testing(Config.fromfile(SMOKE_CONFIG), 'c.pth',
+                          score_thr=0.4, show_dir=str(tmp_path / 'pics'))
+    note = empty_pictures_note(str(tmp_path / 'none'), cfg)
+    assert 'scored above 0.4' in note and 'test_cfg' not in note
 
 
 def demo(fused_adamw, cfg_options=None):

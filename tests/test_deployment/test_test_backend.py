@@ -34,8 +34,8 @@ def _test_tool(checkpoint, work, *args, split='val', root=None):
         f'test_evaluator.ann_file={root}/kitti_infos_{split}.pkl'
     ]
     return run_tool_script(
-        'test.py', CONFIG, checkpoint, '--work-dir', work, '--score-thr',
-        '0', *args, '--cfg-options', *OPTIONS, *data,
+        'test.py', CONFIG, checkpoint, '--work-dir', work, *args,
+        '--cfg-options', *OPTIONS, *data, 'model.test_cfg.score_thr=0.0',
         'test_dataloader.num_workers=0',
         'test_dataloader.persistent_workers=False')
 

@@ -54,8 +54,7 @@ def test_show_dir_writes_a_picture_per_frame_and_evaluates(tmp_path):
     show_dir = tmp_path / 'pictures'
     proc = run_tool_script(
         'test.py', CONFIG, ckpt, '--work-dir', tmp_path / 'work',
-        '--show-dir', show_dir, '--score-thr', '0.0', '--cfg-options',
-        *SMALL,
+        '--show-dir', show_dir, '--cfg-options', *SMALL,
         # random weights: keep every query so that each frame has boxes
         # (mmdet3d's visualizer writes no file for a frame without any)
         'model.test_cfg.score_thr=0.0',

@@ -3,12 +3,14 @@
 ``tools/demo.py`` applied to a config (the tools parse them; mmdet3d's
 tools do this inside each script).
 
-``score_thr`` of :func:`cfg_for_testing` keeps the detections whose class
-probability is at least that value. For a model with its own threshold
-(MonoDGP: ``model.test_cfg.score_thr``, the official 0.2) it replaces that
-threshold, so it applies to the evaluation too, and the pictures show every
-detection the model keeps; for a model without one (SMOKE, MonoFlex) it is
-the threshold of the pictures only.
+``score_thr`` of :func:`cfg_for_testing` is what ``--score-thr`` is in
+mmdet3d's ``tools/test.py``: the threshold of the pictures (on the score they
+draw), never of the evaluation. A model's own threshold (MonoDGP:
+``model.test_cfg.score_thr``, the official 0.2 on the class probability) is
+a model setting like any other (``--cfg-options
+model.test_cfg.score_thr=T``). Without ``score_thr`` the pictures show every
+detection a model with its own threshold keeps, and mmdet3d's 0.1 cut for
+the others.
 """
 import logging
 import os
@@ -24,7 +26,7 @@ from ..errors import InputError
 
 __all__ = [
     'DEFAULT_PICTURE_THR', 'PICTURE_SUFFIXES', 'cfg_for_training',
-    'model_has_threshold', 'apply_score_thr', 'picture_threshold',
+    'model_has_threshold', 'picture_threshold',
     'trigger_visualization_hook', 'cfg_for_testing', 'empty_pictures_note',
     'fused_adamw_on_cpu', 'cfg_for_demo'
 ]
@@ -96,17 +98,12 @@ def model_has_threshold(cfg: Config) -> bool:
     return 'score_thr' in (cfg.model.get('test_cfg') or {})
 
 
-def apply_score_thr(cfg: Config, score_thr) -> None:
-    """``score_thr`` as the model's own threshold, where it has one."""
-    if score_thr is not None and model_has_threshold(cfg):
-        cfg.model.test_cfg.score_thr = float(score_thr)
-
-
-def picture_threshold(cfg: Config, score_thr) -> float:
-    """Threshold of the pictures: none on top of the model's own."""
-    if model_has_threshold(cfg):
-        return 0.0
-    return DEFAULT_PICTURE_THR if score_thr is None else float(score_thr)
+def picture_threshold(cfg: Config, score_thr=None) -> float:
+    """Threshold of the pictures: ``score_thr``, else none on top of the
+    model's own threshold, else mmdet3d's default."""
+    if score_thr is not None:
+        return float(score_thr)
+    return 0.0 if model_has_threshold(cfg) else DEFAULT_PICTURE_THR
 
 
 def trigger_visualization_hook(cfg: Config,
@@ -146,11 +143,11 @@ def cfg_for_testing(cfg: Config,
                     submission_dir: Optional[str] = None,
                     fuse_conv_bn: bool = False) -> Config:
     """``cfg`` with the switches of ``tools/test.py``, changed in place:
-    the checkpoint, ``score_thr`` (module docstring), the pictures, the
+    the checkpoint, the pictures and their ``score_thr`` (module
+    docstring), the
     KITTI submission files (``format_only``, into ``submission_dir``) and
     the conv + batch-norm folding (``MonoDGPFuseConvBNHook``)."""
     cfg.load_from = checkpoint
-    apply_score_thr(cfg, score_thr)
     if fuse_conv_bn:
         cfg.custom_hooks = list(cfg.get('custom_hooks', [])) + [
             dict(type='MonoDGPFuseConvBNHook')
@@ -178,13 +175,19 @@ def empty_pictures_note(show_dir: str, cfg: Config) -> Optional[str]:
     ]
     if found:
         return None
-    thr = (
-        cfg.model.test_cfg.score_thr if model_has_threshold(cfg) else
-        cfg.default_hooks.visualization.score_thr)
+    picture_thr = cfg.default_hooks.visualization.score_thr
+    if not model_has_threshold(cfg):
+        return (f'No picture was written to {show_dir}: no frame had a '
+                f'detection scored above {picture_thr:g} (mmdet3d\'s '
+                'visualiser skips such frames); lower --score-thr to see '
+                'weaker detections.')
     return (f'No picture was written to {show_dir}: no frame had a '
-            f'detection with a class probability >= {thr:g} (mmdet3d\'s '
-            'visualiser skips such frames); lower --score-thr to see '
-            'weaker detections.')
+            'detection the model keeps (class probability >= '
+            f'model.test_cfg.score_thr = {cfg.model.test_cfg.score_thr:g})'
+            f' scored above {picture_thr:g} (mmdet3d\'s visualiser skips '
+            'such frames); lower --score-thr, or the model\'s threshold '
+            'with --cfg-options model.test_cfg.score_thr=T, to see weaker '
+            'detections.')
 
 
 # ------------------------------------------------------------------- demo
