@@ -48,7 +48,9 @@ def parse_args(argv=None):
         default='./data/kitti',
         required=False,
         help='output directory of the info pkl files')
-    parser.add_argument('--extra-tag', type=str, default='kitti')
+    parser.add_argument(
+        '--extra-tag', type=str, default='kitti',
+        help='prefix of the info files (<tag>_infos_train.pkl, ...)')
     parser.add_argument(
         '--workers', type=int, default=4, help='number of threads to be used')
     parser.add_argument(

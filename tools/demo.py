@@ -7,9 +7,10 @@
 
 Creates the demo data if missing, trains ``monodgp_demo.py`` with mmengine's
 runner (glibc keeping freed memory in the process, see
-``engine/freed_memory.py``), evaluates the final weights with mmdet3d's
-``KittiMetric`` on the demo val split, prints the Car AP table and writes
-prediction pictures (``<work-dir>/<timestamp>/demo_vis``).
+``engine/freed_memory.py``), evaluates the final weights on the demo val
+split with ``MonoDGPKittiMetric`` (the official scoring protocol), prints
+the Car AP40 table and writes prediction pictures
+(``<work-dir>/<timestamp>/demo_vis``). See ``docs/demo.md``.
 """
 import argparse
 import os.path as osp
@@ -42,12 +43,17 @@ TABLE_ROWS = (
 
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--config', default=DEMO_CONFIG)
-    parser.add_argument('--data-root', default='data/demo_kitti')
-    parser.add_argument('--work-dir', default='work_dirs/monodgp_demo')
+    parser.add_argument('--config', default=DEMO_CONFIG,
+                        help='the config to train (default: %(default)s)')
+    parser.add_argument('--data-root', default='data/demo_kitti',
+                        help='the demo data (made here if missing)')
+    parser.add_argument('--work-dir', default='work_dirs/monodgp_demo',
+                        help='where logs, checkpoints and pictures go')
     parser.add_argument('--vis-interval', type=int, default=10,
                         help='draw every N-th val image')
-    parser.add_argument('--cfg-options', nargs='+', action=DictAction)
+    parser.add_argument('--cfg-options', nargs='+', action=DictAction,
+                        help='override config settings, key=value (e.g. '
+                        'randomness.seed=0)')
     add_debug_argument(parser)
     return parser.parse_args(argv)
 

@@ -22,7 +22,7 @@ for arg in "$@"; do
 done
 pip_install() { "$PY" -m pip install --disable-pip-version-check "$@"; }
 # mmcv's CPU ops from source on 2 idle cores (ninja, MAX_JOBS=2), as measured on this project's
-# 2-core VMs (README, Install); far longer beside other jobs.
+# 2-core VMs (docs/install.md); far longer beside other jobs.
 MMCV_BUILD_MINUTES='5 to 12'
 
 # Where the time goes: `step NAME` starts a step; `step` alone ends the last one.

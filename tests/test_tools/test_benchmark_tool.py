@@ -33,7 +33,16 @@ def _run(tmp_path, config, *extra):
 
 
 def test_tool_writes_documented_keys(tmp_path):
-    result = _run(tmp_path, SMALL, '--no-train')
+    result = _run(tmp_path, SMALL, '--no-train', '--markdown',
+                  tmp_path / 'table.md')
+    text = (tmp_path / 'table.md').read_text()
+    assert text.startswith('#### Benchmark\n')
+    for field in ('- date: ', '- machine: ', '- command: `python ',
+                  '- versions: Python '):
+        assert field in text
+    assert '--markdown' in text
+    # the header, then what the tool printed
+    assert '\n\n| config | params (M) |' in text
     assert set(KEYS) <= set(result)
     model = model_calls.build_model(model_calls.load_config(SMALL))
     assert result['params_total'] == sum(p.numel()

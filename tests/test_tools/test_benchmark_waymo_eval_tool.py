@@ -11,7 +11,8 @@ __all__ = []
 def test_benchmark_tool_reports_both(tmp_path):
     """Times, memory and the AP difference (0) come back in the table."""
     out = tmp_path / 'report.json'
-    args = ['--frames', '20', '--cpus', '-1', '--json', out]
+    args = ['--frames', '20', '--cpus', '-1', '--json', out, '--markdown',
+            tmp_path / 'table.md']
     python = official_waymo_python()
     if python:
         args += ['--waymo-venv-python', python]
@@ -23,6 +24,9 @@ def test_benchmark_tool_reports_both(tmp_path):
     assert report['plugin']['rss_peak_mb'] >= report['plugin'][
         'rss_before_mb'] > 0
     assert '| plugin, `MonoDGPWaymoMetric.compute_metrics` |' in proc.stdout
+    written = (tmp_path / 'table.md').read_text()
+    assert written.startswith('#### Waymo evaluation\n')
+    assert '| plugin, `MonoDGPWaymoMetric.compute_metrics` |' in written
     if python:
         assert report['max_abs_diff'] == [0.0]
         assert report['official']['seconds'][0] > 0

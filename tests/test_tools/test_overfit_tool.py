@@ -41,7 +41,7 @@ def test_overfit_tool_on_demo_frames(tmp_path):
                     reason='MONODGP_KITTI_ROOT (a converted KITTI folder '
                     'with training frame 000007) not set')
 def test_overfit_reaches_100_on_kitti_frame_7(tmp_path):
-    """The README's overfit check (about 13 minutes on 2 CPU cores)."""
+    """The overfit check of docs/tools.md (minutes on 2 CPU cores)."""
     proc = run_tool_script(TOOL, '--data-root',
                            os.environ['MONODGP_KITTI_ROOT'], '--frames', '7',
                            '--work-dir', tmp_path)

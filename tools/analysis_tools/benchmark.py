@@ -15,12 +15,14 @@ Usage::
     python tools/analysis_tools/benchmark.py CONFIG [CONFIG ...]
         [--device cpu|cuda] [--shape 384 1280] [--batch 1] [--threads N]
         [--runs 20] [--warmup 3] [--train-batch 2 8] [--train-runs 3]
-        [--no-train] [--no-flops] [--json PATH] [--profile DIR]
+        [--no-train] [--no-flops] [--json PATH] [--markdown PATH]
+        [--profile DIR]
         [--backend torch torch-bf16 torch-fused torch-bf16-fused onnxruntime
          openvino openvino-bf16 onnxruntime-int8 openvino-int8]
         [--official [OFFICIAL_DIR]] [--official-harness PATH]
 """
 import argparse
+import datetime
 import json
 import os
 import os.path as osp
@@ -36,6 +38,8 @@ sys.path.insert(0, REPO_ROOT)
 from projects.MonoDGP.benchmarks.benchmark import (  # noqa: E402
     BACKENDS, BenchmarkSettings, benchmark_config, bracketed_official,
     environment, expand_configs, official_timings)
+from projects.MonoDGP.benchmarks.machine import (  # noqa: E402
+    add_markdown_argument, markdown_header, write_markdown)
 
 #: the official code's CPU harness (shared/ beside the clone)
 DEFAULT_HARNESS = osp.join(REPO_ROOT, '..', 'shared', 'tools',
@@ -48,7 +52,7 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('configs', nargs='+', help='config files or folders')
     parser.add_argument('--device', default=DEFAULTS.device,
-                        choices=['cpu', 'cuda'])
+                        choices=['cpu', 'cuda'], help='where the models run')
     parser.add_argument('--shape', type=int, nargs=2,
                         default=list(DEFAULTS.shape),
                         metavar=('H', 'W'), help='network input size')
@@ -73,10 +77,12 @@ def parse_args(argv=None):
     parser.add_argument('--no-flops', action='store_true',
                         help='skip the MAC counts')
     parser.add_argument('--json', help='write the results to this file')
+    add_markdown_argument(parser)
     parser.add_argument('--profile', metavar='DIR',
                         help='write torch.profiler tables of one inference '
                         'and one training step to DIR')
-    parser.add_argument('--seed', type=int, default=DEFAULTS.seed)
+    parser.add_argument('--seed', type=int, default=DEFAULTS.seed,
+                        help='seed of the random weights and inputs')
     parser.add_argument('--cfg-options', nargs='+', default=[],
                         metavar='KEY=VALUE',
                         help='override config settings of every config, '
@@ -237,6 +243,7 @@ def main(argv=None):
     settings = BenchmarkSettings.from_namespace(args)
     configs = expand_configs(args.configs)
     load_before = os.getloadavg()[0]
+    started = datetime.datetime.now(datetime.timezone.utc)
     official = None
     if args.official is not None:
         print('timing the official code', file=sys.stderr, flush=True)
@@ -259,19 +266,25 @@ def main(argv=None):
         official = bracketed_official(official, official_timings(settings))
     env = environment(settings)
     env['load_avg_1m_before'] = load_before
-    print(markdown_table(list(results.values())))
+    tables = [markdown_table(list(results.values()))]
     if official or len(args.backend) > 1 or args.backend != ['torch']:
-        print('\n' + latency_table(list(results.values()), official))
+        tables.append(latency_table(list(results.values()), official))
     several_train_backends = any(
         len(r.get('train_steps_by_backend', {})) > 1
         for r in results.values())
     if official and 'train_step_median_s' in official:
-        print('\n' + train_table(list(results.values()),
-                                 official['train_batch'], official))
+        tables.append(train_table(list(results.values()),
+                                  official['train_batch'], official))
     elif several_train_backends and args.train_batch:
-        print('\n' + train_table(list(results.values()),
-                                 args.train_batch[0]))
-    print('\n' + ', '.join(f'{k}={v}' for k, v in env.items()))
+        tables.append(train_table(list(results.values()),
+                                  args.train_batch[0]))
+    tables.append(', '.join(f'{k}={v}' for k, v in env.items()))
+    report = '\n\n'.join(tables)
+    print(report)
+    if args.markdown:
+        write_markdown(args.markdown,
+                       markdown_header('Benchmark', started=started,
+                                       load_before=load_before), report)
     if args.json:
         os.makedirs(osp.dirname(osp.abspath(args.json)), exist_ok=True)
         with open(args.json, 'w') as f:

@@ -13,10 +13,11 @@ warm.  Prints markdown tables (sizes, timings, machine, where the time goes).
 Usage::
 
     python tools/analysis_tools/benchmark_kitti_eval.py [--frames 3769]
-        [--seed 0]
+        [--seed 0] [--markdown PATH]
 """
 import argparse
 import contextlib
+import datetime
 import os
 import platform
 import sys
@@ -29,15 +30,20 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(
 
 from projects.MonoDGP.benchmarks.kitti_eval import (  # noqa
     CLASSES, StageTimer, synthesize)
-from projects.MonoDGP.benchmarks.machine import cpu_model  # noqa: E402
+from projects.MonoDGP.benchmarks.machine import (  # noqa: E402
+    cpu_model, add_markdown_argument, markdown_header, write_markdown)
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--frames', type=int, default=3769)
-    parser.add_argument('--gt-per-frame', type=float, default=4.0)
-    parser.add_argument('--max-dets', type=int, default=50)
-    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--frames', type=int, default=3769,
+                        help='frames of the synthetic evaluation (KITTI val)')
+    parser.add_argument('--gt-per-frame', type=float, default=4.0,
+                        help='mean ground truths per frame')
+    parser.add_argument('--max-dets', type=int, default=50,
+                        help='detections per frame at most')
+    parser.add_argument('--seed', type=int, default=0,
+                        help='seed of the synthetic set')
     parser.add_argument(
         '--keep-cuda',
         action='store_true',
@@ -47,7 +53,10 @@ def main():
         '--no-profile',
         action='store_true',
         help='do not wrap eval.py functions with timers')
+    add_markdown_argument(parser)
     args = parser.parse_args()
+    started = datetime.datetime.now(datetime.timezone.utc)
+    load_before = os.getloadavg()[0]
 
     import numba
     import torch
@@ -57,9 +66,10 @@ def main():
     from projects.MonoDGP.monodgp.evaluation.rotate_iou_selection import \
         ROTATE_IOU_MODULE
 
-    # for the whole process (the block ends with it)
-    on_cpu = contextlib.ExitStack().enter_context(
-        cpu_rotate_iou(force=not args.keep_cuda))
+    # for the rest of main (a stack nothing refers to would be collected,
+    # and its generator closed, at once)
+    stack = contextlib.ExitStack()
+    on_cpu = stack.enter_context(cpu_rotate_iou(force=not args.keep_cuda))
     backend = ('CPU port (numba njit, prange)'
                if on_cpu else 'mmdet3d CUDA kernel')
     from mmdet3d.evaluation.functional import kitti_eval
@@ -101,8 +111,9 @@ def main():
     stages = dict(timer.seconds), dict(timer.counts)
     timer.restore()
 
-    print('\n## KITTI evaluation benchmark (CPU path)\n')
-    print('| item | value |\n|---|---|')
+    lines = []
+    emit = lines.append
+    emit('| item | value |\n|---|---|')
     rows = [
         ('frames', f'{args.frames}'),
         ('GT objects (Car / Ped / Cyc)', f'{num_gt} ({per_class["Car"]} / '
@@ -126,35 +137,43 @@ def main():
         ('synthesis [s]', f'{t_synth:.1f}'),
     ]
     for key, value in rows:
-        print(f'| {key} | {value} |')
+        emit(f'| {key} | {value} |')
 
     if not args.no_profile:
         seconds, counts = stages
-        print('\n### Where the warm run spends its time\n')
-        print('| stage | seconds | note |\n|---|---|---|')
+        emit('\n**Where the warm run spends its time**\n')
+        emit('| stage | seconds | note |\n|---|---|---|')
         for metric in ('bbox', 'bev', '3d'):
             iou = seconds.get(f'iou/{metric}', 0.0)
             total = seconds.get(f'eval_class/{metric}', 0.0)
-            print(f'| {metric}: calculate_iou_partly | {iou:.2f} | '
-                  f'{counts.get(f"iou/{metric}", 0)} call(s) |')
-            print(f'| {metric}: statistics (compute_statistics_jit, '
-                  f'fused_compute_statistics, ...) | {total - iou:.2f} | |')
+            emit(f'| {metric}: calculate_iou_partly | {iou:.2f} | '
+                 f'{counts.get(f"iou/{metric}", 0)} call(s) |')
+            emit(f'| {metric}: statistics (compute_statistics_jit, '
+                 f'fused_compute_statistics, ...) | {total - iou:.2f} | |')
         pairs = counts.get('rotate_iou', 0)
-        print(f'| rotate_iou (bev + 3d, inside calculate_iou_partly) | '
-              f'{seconds.get("rotate_iou", 0.0):.2f} | {pairs:,} box pairs, '
-              f'{pairs / max(seconds.get("rotate_iou", 1e-9), 1e-9) / 1e6:.1f}'
-              ' M pairs/s |')
-        print(f'| d3_box_overlap_kernel (height, parallel) | '
-              f'{seconds.get("d3_height_kernel", 0.0):.2f} | |')
+        emit(f'| rotate_iou (bev + 3d, inside calculate_iou_partly) | '
+             f'{seconds.get("rotate_iou", 0.0):.2f} | {pairs:,} box pairs, '
+             f'{pairs / max(seconds.get("rotate_iou", 1e-9), 1e-9) / 1e6:.1f}'
+             ' M pairs/s |')
+        emit(f'| d3_box_overlap_kernel (height, parallel) | '
+             f'{seconds.get("d3_height_kernel", 0.0):.2f} | |')
         other = runs[1] - sum(
             seconds.get(f'eval_class/{m}', 0.0) for m in ('bbox', 'bev', '3d'))
-        print(f'| rest of kitti_eval (aos, result string) | {other:.2f} | |')
+        emit(f'| rest of kitti_eval (aos, result string) | {other:.2f} | |')
 
-    print('\n### Sanity: a few APs of the synthetic detections\n')
-    print('| key | AP |\n|---|---|')
+    emit('\n**Sanity: a few APs of the synthetic detections**\n')
+    emit('| key | AP |\n|---|---|')
     for key in ('Car_3D_AP40_moderate_strict', 'Car_BEV_AP40_moderate_strict',
                 'Car_2D_AP40_moderate_strict', 'Overall_3D_AP40_moderate'):
-        print(f'| {key} | {ret["KITTI/" + key]:.2f} |')
+        emit(f'| {key} | {ret["KITTI/" + key]:.2f} |')
+    stack.close()
+    report = '\n'.join(lines)
+    print(report)
+    if args.markdown:
+        write_markdown(args.markdown,
+                       markdown_header('KITTI evaluation (CPU path)',
+                                       started=started,
+                                       load_before=load_before), report)
 
 
 if __name__ == '__main__':

@@ -78,7 +78,8 @@ def parse_args(argv=None, default_atol=None, default_config=None):
         description='Compare the plugin with converted official weights to '
         'the official MonoDGP raw outputs of a golden file.')
     parser.add_argument('golden', nargs='?', help='golden .pth to compare')
-    parser.add_argument('--atol', type=float, default=default_atol)
+    parser.add_argument('--atol', type=float, default=default_atol,
+                        help='largest absolute difference accepted')
     parser.add_argument('--config', default=default_config,
                         help='plugin model config')
     parser.add_argument(
@@ -87,7 +88,8 @@ def parse_args(argv=None, default_atol=None, default_config=None):
         'golden file with intermediates to OUT')
     parser.add_argument('--perturb-seed', type=int, default=None,
                         help='with --write-golden: perturb every weight')
-    parser.add_argument('--input-seed', type=int, default=0)
+    parser.add_argument('--input-seed', type=int, default=0,
+                        help='with --write-golden: seed of the input')
     parser.add_argument(
         '--harness',
         default=os.environ.get('MONODGP_OFFICIAL_HARNESS', DEFAULT_HARNESS),

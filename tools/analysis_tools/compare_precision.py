@@ -39,9 +39,12 @@ DEFAULT_CONFIG = osp.join(REPO_ROOT, 'projects', 'MonoDGP', 'configs',
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('golden', help='golden file (official weights)')
-    parser.add_argument('--image', default=DEFAULT_IMAGE)
-    parser.add_argument('--calib', default=DEFAULT_CALIB)
-    parser.add_argument('--config', default=DEFAULT_CONFIG)
+    parser.add_argument('--image', default=DEFAULT_IMAGE,
+                        help='input image (default: KITTI 000007)')
+    parser.add_argument('--calib', default=DEFAULT_CALIB,
+                        help='its KITTI calibration file')
+    parser.add_argument('--config', default=DEFAULT_CONFIG,
+                        help='plugin model config')
     parser.add_argument('--backend', nargs='*', default=[],
                         help='exported-graph backends to compare too, '
                         'e.g. openvino-bf16')

@@ -14,9 +14,10 @@ frame as separate samples (and trains on them).
 
 The default network is the CPU-sized ``monodgp_demo.py`` (384x128 input);
 ``--config projects/MonoDGP/configs/monodgp_kitti.py --pretrained`` checks
-the full model (about 20x slower per step on CPU). The defaults (1000
-iterations, batch 2, AdamW 1e-3, x0.1 for the last fifth) reached 100 on
-KITTI frame 000007 in 9 minutes on 2 idle CPU cores (see the README).
+the full model (about 20x slower per step on CPU). Defaults: 1000
+iterations, batch 2, AdamW 1e-3, x0.1 for the last fifth; the slow test
+``tests/test_tools/test_overfit_tool.py`` runs them on KITTI frame 000007
+when ``MONODGP_KITTI_ROOT`` names a converted folder holding it.
 """
 import argparse
 import copy
@@ -45,22 +46,30 @@ INFO_FILES = ('kitti_infos_trainval.pkl', 'kitti_infos_train.pkl',
 
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--data-root', required=True)
+    parser.add_argument('--data-root', required=True,
+                        help='a converted KITTI-format folder')
     parser.add_argument('--frames', nargs='+', type=int, default=None,
                         help='KITTI frame ids (default: the first frame '
                         'with a Car)')
-    parser.add_argument('--iters', type=int, default=1000)
-    parser.add_argument('--repeat', type=int, default=41)
-    parser.add_argument('--config', default=DEFAULT_CONFIG)
-    parser.add_argument('--work-dir', default='work_dirs/overfit')
-    parser.add_argument('--batch-size', type=int, default=2)
-    parser.add_argument('--lr', type=float, default=1e-3)
+    parser.add_argument('--iters', type=int, default=1000,
+                        help='training iterations')
+    parser.add_argument('--repeat', type=int, default=41,
+                        help='copies of each frame (AP40 needs 41 objects)')
+    parser.add_argument('--config', default=DEFAULT_CONFIG,
+                        help='the network (default: %(default)s)')
+    parser.add_argument('--work-dir', default='work_dirs/overfit',
+                        help='where logs and checkpoints go')
+    parser.add_argument('--batch-size', type=int, default=2,
+                        help='training batch size')
+    parser.add_argument('--lr', type=float, default=1e-3,
+                        help='AdamW learning rate')
     parser.add_argument('--input-size', nargs=2, type=int, default=None,
                         metavar=('W', 'H'),
                         help='network input (default: the config\'s)')
     parser.add_argument('--pretrained', action='store_true',
                         help='keep the config\'s pretrained backbone')
-    parser.add_argument('--cfg-options', nargs='+', action=DictAction)
+    parser.add_argument('--cfg-options', nargs='+', action=DictAction,
+                        help='override config settings, key=value')
     add_debug_argument(parser)
     return parser.parse_args(argv)
 

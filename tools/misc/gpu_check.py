@@ -16,8 +16,8 @@ overfitted (loss halved in 100 iterations); step time, images/s and peak
 memory per precision at batch 8 x 384x1280, and batch-1 latency; a
 single-process NCCL DDP for 3 steps; numba's CUDA IoU against the CPU
 port; a weights-only save and resume on the GPU. Random weights
-(pretrained off), synthetic batches. About a few minutes on one H100-class
-GPU once the environment exists (not yet run on one: README, Status).
+(pretrained off), synthetic batches. It has not yet run on a GPU (none was
+available to this project).
 
 ``--device cpu`` runs the same checks against CPU stand-ins (to test this
 tool without a GPU); ``--plant`` plants an error to show that a check
