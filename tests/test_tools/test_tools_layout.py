@@ -3,7 +3,7 @@
 by a test, by the plugin package or by another tool (their reusable code
 lives in the package, or for measurements in ``projects/MonoDGP/
 benchmarks/``; a test runs a tool as a subprocess), and ``tools/`` is
-grouped as the README's Layout section says.
+grouped as ``docs/tools.md`` says.
 
 A file counts as imported when some Python file of ``tests/``,
 ``projects/`` or ``tools/``
@@ -33,7 +33,7 @@ SCANNED = ('tests', 'projects', 'tools')
 TOOLS_LITERAL = re.compile(r"""['"/]tools(['"/]|$)""")
 #: the ``tools`` folders of other projects
 FOREIGN_TOOLS = ('mmdet3d', 'shared')
-#: what the README's Layout section names under tools/
+#: what docs/tools.md names under tools/
 TOOL_GROUPS = {'analysis_tools', 'dataset_converters', 'model_converters',
                'deployment', 'misc'}
 TOP_LEVEL_TOOLS = {'train.py', 'test.py', 'dist_train.sh', 'dist_test.sh',
@@ -154,16 +154,14 @@ def test_the_check_finds_each_kind_of_import(tmp_path, source, bad):
     assert len(tool_imports(path)) == bad
 
 
-def test_tools_are_grouped_as_the_readme_says():
+def test_tools_are_grouped_as_the_docs_say():
     tools = REPO / 'tools'
     folders = {p.name for p in tools.iterdir() if p.is_dir()
                and p.name != '__pycache__'}
     files = {p.name for p in tools.iterdir() if p.is_file()}
     assert folders == TOOL_GROUPS
     assert files == TOP_LEVEL_TOOLS
-    readme = (REPO / 'README.md').read_text()
-    layout = readme[readme.index('\n## Layout\n') + 1:]
-    layout = layout[:layout.index('\n## ')]
+    layout = (REPO / 'docs' / 'tools.md').read_text()
     for name in TOP_LEVEL_TOOLS:
         assert f'`tools/{name}`' in layout, name
     for group in TOOL_GROUPS:  # each grouped tool named with its folder

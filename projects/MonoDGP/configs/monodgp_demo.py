@@ -128,7 +128,7 @@ val_evaluator = dict(ann_file=data_root + 'kitti_infos_val.pkl')
 test_evaluator = val_evaluator
 
 max_epochs = 22  # official: 250 (the most that fits 15 minutes on 2 cores;
-# more epochs score more, see the README's Demo)
+# more epochs score more, see docs/demo.md)
 train_cfg = dict(max_epochs=max_epochs, val_interval=max_epochs)
 # official: its own AdamW (MonoDGPAdamW) at lr 2e-4; this recipe was tuned
 # with torch's AdamW, whose fused CPU kernel tools/demo.py turns on

@@ -97,7 +97,7 @@ def _warn_emulated_bf16() -> None:
     Python's own once-per-location filter repeat it every batch)."""
     warnings.warn(
         'bf16 on a CPU without AVX512-BF16 or AMX: oneDNN emulates '
-        'bfloat16, which is slower than fp32 here (README, Benchmarks)',
+        'bfloat16, which is slower than fp32 here (docs/deployment.md)',
         EmulatedBF16Warning)
 
 

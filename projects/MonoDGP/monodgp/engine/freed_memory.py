@@ -8,7 +8,7 @@ the kernel again. CPU training allocates such tensors at every step (the
 depth encoder's attention probabilities: 236 MB at batch 2). With mmap
 off and no trimming, freed blocks stay in malloc's heap for the next
 allocation. The values computed are the same (torch aligns its own
-allocations); what it saves is measured in the README (Benchmarks).
+allocations); what it saves is measured in docs/cpu_performance.md.
 
 This is what ``GLIBC_TUNABLES=glibc.malloc.mmap_max=0:\
 glibc.malloc.trim_threshold=...`` does for a whole process, set from
