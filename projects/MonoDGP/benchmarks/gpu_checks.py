@@ -400,31 +400,35 @@ def _cpu_autocasts(dtype) -> bool:
 
 def check_precisions(settings: CheckSettings) -> List[Check]:
     """``settings.steps`` training steps of fp32, fp16 AMP and bf16 AMP:
-    every loss finite, fp16's dynamic loss scale above 1."""
+    every loss finite, fp16's dynamic loss scale above 1. A precision this
+    torch cannot autocast to on CPU is reported as not run (torch 2.1 has
+    no CPU fp16 autocast)."""
     checks = []
     for name, dtype in PRECISIONS.items():
+        scaler = None
         if settings.device == 'cpu' and dtype is not None and \
                 not _cpu_autocasts(dtype):
             checks.append(Check(f'amp.{name}', None,
                                 note=f'no CPU autocast to {dtype} here'))
-            continue
-        model = _model(settings)
-        model.train()
-        wrapper = _optim_wrapper(model, settings, dtype)
-        losses = _train_steps(model, wrapper, settings, dtype,
-                              settings.steps)
-        checks.append(Check(f'amp.{name}',
-                            all(math.isfinite(v) for v in losses),
-                            [round(v, 4) for v in losses], 'finite'))
-        if dtype is torch.float16:
+        else:
+            model = _model(settings)
+            model.train()
+            wrapper = _optim_wrapper(model, settings, dtype)
+            losses = _train_steps(model, wrapper, settings, dtype,
+                                  settings.steps)
+            checks.append(Check(f'amp.{name}',
+                                all(math.isfinite(v) for v in losses),
+                                [round(v, 4) for v in losses], 'finite'))
             scaler = getattr(wrapper, 'loss_scaler', None)
-            if scaler is None:
-                checks.append(Check('amp.fp16_loss_scale', None,
-                                    note='no loss scaler on CPU'))
-            else:
-                scale = float(scaler.get_scale())
-                checks.append(Check('amp.fp16_loss_scale', scale > 1, scale,
-                                    '> 1'))
+        if dtype is not torch.float16:
+            continue
+        if scaler is None:
+            checks.append(Check('amp.fp16_loss_scale', None,
+                                note='no loss scaler on CPU'))
+        else:
+            scale = float(scaler.get_scale())
+            checks.append(Check('amp.fp16_loss_scale', scale > 1, scale,
+                                '> 1'))
     return checks
 
 
